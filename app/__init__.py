@@ -1,0 +1,1 @@
+"""VisemeLab application: Qt shell, undo commands, workers and the command-line interface."""

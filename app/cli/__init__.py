@@ -1,0 +1,64 @@
+"""The `visemelab` command line: one parser, subcommands registered by small modules.
+
+Exit codes: 0 success, 2 bad input (message names the file and what is wrong), 1 a bug,
+130 cancelled (Ctrl-C). Each subcommand module defines `register(subparsers)`, which adds its
+parsers with `set_defaults(func=...)`; a func takes the parsed args and returns an exit code.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import traceback
+
+from core.errors import BadInput, Cancelled, ProjectError, VisemeLabError
+
+COMMAND_MODULES = (
+    "app.cli.demo",       # demo (generate the demo corpus), demo-run (the README main job)
+    "app.cli.project",    # demo, import, build-db, info, validate
+    "app.cli.models",     # train, synth, evaluate, experiment, plot-fit
+    "app.cli.track",      # track
+    "app.cli.align",      # align
+    "app.cli.gui",        # gui
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="visemelab",
+                                     description="Data-driven visual speech synthesis workstation.")
+    parser.add_argument("--version", action="version", version="visemelab 0.1.0")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def run(argv: list[str]) -> int:
+    """Parse argv, run the subcommand, and map errors to exit codes with a clear message."""
+    parser = build_parser()
+    if not argv:
+        argv = ["gui"] if "gui" in parser._subparsers._group_actions[0].choices else ["--help"]
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: 0 for --help, 2 for a usage error
+        return int(exc.code or 0)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (BadInput, ProjectError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except Cancelled:
+        print("cancelled; nothing half-written was left behind", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("interrupted; nothing half-written was left behind", file=sys.stderr)
+        return 130
+    except VisemeLabError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except Exception:  # a bug: show it whole
+        traceback.print_exc()
+        return 1

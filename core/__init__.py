@@ -1,0 +1,1 @@
+"""VisemeLab core: GUI-free data model, algorithms, storage and I/O. Never imports Qt."""
