@@ -125,6 +125,8 @@ class Tier:
     name: str
     kind: str                               # "interval" or "point"
     entries: list[tuple]
+    xmin: float | None = None               # the tier's own domain; None = the TextGrid's
+    xmax: float | None = None
 
 
 @dataclass

@@ -1,5 +1,95 @@
-"""CLI subcommands (placeholder until implemented)."""
+"""`visemelab gui [PROJECT.vlab]`: the workstation; `--screenshot OUT.png` renders a state headless."""
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
 
 
 def register(sub) -> None:
-    """Add this module's subcommands to the parser."""
+    """Add the `gui` subcommand."""
+    p = sub.add_parser("gui", help="open the workstation (or render a screenshot headless)",
+                       description="Open the VisemeLab workstation. With --screenshot, render "
+                                   "the given workspace/recording/frame offscreen to a PNG.")
+    p.add_argument("project", nargs="?", type=Path, help="project file (.vlab) to open")
+    p.add_argument("--workspace", default=None, help="workspace to show (e.g. tracking)")
+    p.add_argument("--recording", default=None, help="recording id to open")
+    p.add_argument("--frame", type=int, default=None, help="frame to show")
+    p.add_argument("--marker", type=int, default=None, help="marker (1-6) to select")
+    p.add_argument("--size", default="1600x1000", help="window size WxH for --screenshot")
+    p.add_argument("--screenshot", type=Path, default=None,
+                   help="write a PNG of that state and exit (offscreen when there is no display)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from core.errors import BadInput
+    if args.screenshot is not None and not (os.environ.get("DISPLAY")
+                                            or os.environ.get("WAYLAND_DISPLAY")):
+        os.environ["QT_QPA_PLATFORM"] = "offscreen"
+    if args.project is not None and not args.project.exists():
+        raise BadInput("project file not found", file=str(args.project),
+                       hint="create one with `visemelab import` or File ▸ New in the GUI")
+    from app.context import AppContext
+    from app.dialogs import Prompts
+    from app.main_window import MainWindow, create_app
+
+    app = create_app(sys.argv[:1])
+    prompts = _HeadlessPrompts() if args.screenshot is not None else Prompts()
+    ctx = AppContext(prompts=prompts)
+    window = MainWindow(ctx)
+    if args.screenshot is not None:
+        w, _, h = args.size.partition("x")
+        window.resize(int(w), int(h))
+    if args.project is not None:
+        ctx.open_project(args.project)     # ProjectError → exit 2 with the message
+    if args.workspace is not None:
+        if args.workspace not in window.workspaces:
+            raise BadInput(f"unknown workspace '{args.workspace}'",
+                           hint=f"one of: {', '.join(window.workspaces)}")
+        window.set_workspace(args.workspace)
+    ws = window.tabs.currentWidget()
+    if args.recording is not None:
+        if ctx.project is None or args.recording not in [r.id for r in ctx.project.recordings()]:
+            raise BadInput(f"no recording '{args.recording}' in the project",
+                           file=str(args.project))
+        ws.set_recording(args.recording)
+    if args.marker is not None and ctx.session.track is not None:
+        ctx.session.select_marker(args.marker - 1)
+    if args.frame is not None:
+        ws.set_frame(args.frame)
+    if args.screenshot is None:
+        window.show()
+        return int(app.exec())
+    return _screenshot(app, window, args.screenshot)
+
+
+def _screenshot(app, window, out: Path) -> int:
+    window.show()
+    for _ in range(5):
+        app.processEvents()
+    window.refresh_recordings()
+    app.processEvents()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    ok = window.grab().save(str(out), "PNG")
+    window.ctx.session.close()
+    window.close()
+    app.processEvents()
+    if not ok:
+        from core.errors import BadInput
+        raise BadInput("could not write the screenshot", file=str(out))
+    print(out)
+    return 0
+
+
+class _HeadlessPrompts:
+    """Answers for a non-interactive run: never ask, report errors on stderr."""
+
+    def relink(self, *a):
+        return None
+
+    def error(self, parent, title, text):
+        print(f"error: {title}: {text}", file=sys.stderr)
+
+    def __getattr__(self, name):
+        return lambda *a, **k: None

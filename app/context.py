@@ -1,0 +1,191 @@
+"""AppContext: the open project, its undo stack, the worker runner, settings and user prompts.
+
+Core's `ProjectEvents` (plain callbacks) are bridged here into Qt signals, so widgets and
+workspaces subscribe with Qt and are disconnected automatically when they are destroyed.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from PySide6.QtCore import QObject, QSettings, Qt, QThread, Signal, Slot
+from PySide6.QtGui import QUndoStack
+
+from app.dialogs import Prompts
+from app.workers import WorkerRunner
+
+MAX_RECENT = 8
+
+
+def default_settings() -> QSettings:
+    """The user's settings; `VISEMELAB_SETTINGS=/path/file.ini` redirects them (tests, CI)."""
+    path = os.environ.get("VISEMELAB_SETTINGS")
+    if path:
+        return QSettings(path, QSettings.Format.IniFormat)
+    return QSettings("VisemeLab", "VisemeLab")
+
+
+class AppContext(QObject):
+    """What every workspace and command needs; one per main window."""
+
+    sigProjectChanged = Signal()             # a project was opened, created or closed
+    sigRecordingsChanged = Signal()          # recordings were added, removed or updated
+    sigMarkersChanged = Signal(str, object)  # rec_id, list of frames or None (all)
+    sigCorrectionsChanged = Signal(str)      # rec_id whose correction log grew
+    sigAlignmentChanged = Signal(str)        # rec_id
+    sigFeaturesChanged = Signal(str)         # rec_id
+    sigDatabaseChanged = Signal()            # the viseme DB was rebuilt
+    sigModelsChanged = Signal()              # models were trained or removed
+    sigMediaChanged = Signal(str)            # rec_id whose media was relinked
+    sigStatusMessage = Signal(str, int)      # text, timeout in ms (0: until replaced)
+    sigRecentChanged = Signal()              # the recent-projects list changed
+
+    def __init__(self, settings: QSettings | None = None, prompts: Prompts | None = None,
+                 parent: QObject | None = None):
+        super().__init__(parent)
+        from app.session_models import RecordingSession
+        self.settings = settings if settings is not None else default_settings()
+        self.prompts = prompts if prompts is not None else Prompts()
+        self.undo_stack = QUndoStack(self)
+        self.runner = WorkerRunner(self)
+        self.project = None
+        self.window = None   # the main window, parent of dialogs (set by MainWindow)
+        self.session = RecordingSession(self, self)
+        self._bridges: list[tuple[object, object]] = []
+        self._sigRelay.connect(self._on_relay, Qt.ConnectionType.QueuedConnection)
+
+    # ---- project lifetime ---------------------------------------------------------------------
+    def open_project(self, path: str | Path, relink: bool = True) -> None:
+        """Open a .vlab project (ProjectError if unusable); ask for media that moved."""
+        from core.store import Project
+        project = Project.open(Path(path))
+        self._set_project(project)
+        if relink:
+            self.relink_missing_media()
+        self.sigProjectChanged.emit()
+        self.status(f"Opened {Path(path).name}")
+
+    def new_project(self, path: str | Path) -> None:
+        """Create an empty project at `path` and make it the open one."""
+        from core.store import Project
+        self._set_project(Project.create(Path(path)))
+        self.sigProjectChanged.emit()
+        self.status(f"Created {Path(path).name}")
+
+    def close_project(self) -> None:
+        if self.project is None:
+            return
+        self.runner.shutdown()
+        self._set_project(None)
+        self.sigProjectChanged.emit()
+
+    def _set_project(self, project) -> None:
+        old = self.project
+        if old is not None:
+            for sig, slot in self._bridges:
+                sig.disconnect(slot)
+            self._bridges = []
+            self.session.close()
+            old.close()
+        self.undo_stack.clear()
+        self.undo_stack.setClean()
+        self.project = project
+        if project is None:
+            return
+        ev = project.events
+        pairs = [(ev.recordings_changed, self._on_recordings),
+                 (ev.markers_changed, self._on_markers),
+                 (ev.corrections_changed, self._on_corrections),
+                 (ev.alignment_changed, self._on_alignment),
+                 (ev.features_changed, self._on_features),
+                 (ev.database_changed, self._on_database),
+                 (ev.models_changed, self._on_models)]
+        for sig, slot in pairs:
+            sig.connect(slot)
+        self._bridges = pairs
+        self.add_recent(project.path)
+
+    # The store emits in the thread that committed (a worker, for an import): hop to the GUI
+    # thread first, so every public signal of the context is emitted where widgets live.
+    _sigRelay = Signal(str, object)          # private: (signal name, args) from any thread
+
+    def _relay(self, name: str, args: tuple) -> None:
+        if QThread.currentThread() is self.thread():
+            getattr(self, name).emit(*args)
+        else:
+            self._sigRelay.emit(name, args)
+
+    @Slot(str, object)
+    def _on_relay(self, name: str, args) -> None:
+        getattr(self, name).emit(*args)
+
+    # bound methods (not lambdas) so disconnect finds them
+    def _on_recordings(self, *a) -> None:
+        self._relay("sigRecordingsChanged", ())
+
+    def _on_markers(self, rec_id, frames=None, *a) -> None:
+        self._relay("sigMarkersChanged", (str(rec_id), None if frames is None else list(frames)))
+
+    def _on_corrections(self, rec_id, *a) -> None:
+        self._relay("sigCorrectionsChanged", (str(rec_id),))
+
+    def _on_alignment(self, rec_id, *a) -> None:
+        self._relay("sigAlignmentChanged", (str(rec_id),))
+
+    def _on_features(self, rec_id, *a) -> None:
+        self._relay("sigFeaturesChanged", (str(rec_id),))
+
+    def _on_database(self, *a) -> None:
+        self._relay("sigDatabaseChanged", ())
+
+    def _on_models(self, *a) -> None:
+        self._relay("sigModelsChanged", ())
+
+    # ---- media that moved ---------------------------------------------------------------------
+    def relink_missing_media(self) -> list[tuple[str, str, str]]:
+        """Ask where each missing media file went and relink it; tracks are never touched.
+
+        After one file is found, the others are looked for in the same folder first, so moving a
+        whole corpus takes one answer. Returns what is still missing (the user skipped it).
+        """
+        project = self.project
+        if project is None:
+            return []
+        still: list[tuple[str, str, str]] = []
+        folders: list[Path] = []
+        asking = True
+        for rec_id, kind, rel in project.missing_media():
+            name = Path(str(rel)).name
+            found = next((d / name for d in folders if (d / name).is_file()), None)
+            if found is None and asking:
+                answer = self.prompts.relink(self.window, rec_id, kind, str(rel), project.root)
+                if answer is None:
+                    asking = False      # one "skip" skips the rest: do not nag
+                else:
+                    found = Path(answer)
+                    folders.insert(0, found.parent)
+            if found is None:
+                still.append((rec_id, kind, rel))
+                continue
+            project.relink_media(rec_id, kind, found.resolve())
+            self.sigMediaChanged.emit(rec_id)
+        if still:
+            self.status(f"{len(still)} media file(s) missing; their tracks are kept", 0)
+        return still
+
+    # ---- settings -----------------------------------------------------------------------------
+    def recent_projects(self) -> list[str]:
+        value = self.settings.value("recent_projects", [])
+        if isinstance(value, str):
+            value = [value]
+        return [str(v) for v in (value or []) if v]
+
+    def add_recent(self, path: str | Path) -> None:
+        p = str(Path(path).resolve())
+        recent = [r for r in self.recent_projects() if r != p]
+        self.settings.setValue("recent_projects", [p] + recent[:MAX_RECENT - 1])
+        self.settings.sync()
+        self.sigRecentChanged.emit()
+
+    def status(self, text: str, timeout_ms: int = 4000) -> None:
+        self.sigStatusMessage.emit(text, timeout_ms)

@@ -1,0 +1,45 @@
+"""Questions the application asks the user, behind one object so tests can answer them.
+
+`Prompts` opens real dialogs; a test passes its own subclass (or sets attributes) to inject
+answers, e.g. where a moved video went, without any window appearing.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from PySide6.QtWidgets import QFileDialog, QMessageBox, QWidget
+
+
+class Prompts:
+    """Default answers come from dialogs; override any method to answer programmatically."""
+
+    def new_project_path(self, parent: QWidget | None) -> Path | None:
+        path, _ = QFileDialog.getSaveFileName(parent, "New project", "",
+                                              "VisemeLab project (*.vlab)")
+        if not path:
+            return None
+        return Path(path if path.endswith(".vlab") else path + ".vlab")
+
+    def open_project_path(self, parent: QWidget | None) -> Path | None:
+        path, _ = QFileDialog.getOpenFileName(parent, "Open project", "",
+                                              "VisemeLab project (*.vlab)")
+        return Path(path) if path else None
+
+    def corpus_folder(self, parent: QWidget | None) -> Path | None:
+        path = QFileDialog.getExistingDirectory(parent, "Import corpus folder")
+        return Path(path) if path else None
+
+    def confirm_import(self, parent: QWidget | None, folder: Path, preview) -> bool:
+        from app.dialogs.import_preview import ImportPreviewDialog
+        return ImportPreviewDialog(folder, preview, parent).exec() == ImportPreviewDialog.Accepted
+
+    def relink(self, parent: QWidget | None, rec_id: str, kind: str, rel: str,
+               root: Path) -> Path | None:
+        from app.dialogs.relink import ask_relink
+        return ask_relink(parent, rec_id, kind, rel, root)
+
+    def error(self, parent: QWidget | None, title: str, text: str) -> None:
+        QMessageBox.critical(parent, title, text)
+
+    def confirm(self, parent: QWidget | None, title: str, text: str) -> bool:
+        return QMessageBox.question(parent, title, text) == QMessageBox.StandardButton.Yes

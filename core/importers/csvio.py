@@ -1,0 +1,147 @@
+"""Readers for the corpus CSV files (`<id>.features.csv`, `<id>.markers.csv`), strict and precise.
+
+Formats (exactly those of ../shared/corpus):
+- features: `time,top_y,bottom_y,chin_y,left_x,right_x,width,roll` (extra channel columns are kept);
+- markers: `frame,time,nose_x,nose_y,...,right_x,right_y` (one x/y pair per marker).
+An empty cell is a missing value (NaN); anything else that is not a number is an error naming the
+file, the row and the column.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BadInput
+from ..model import CHANNELS, MARKERS, FeatureTrack, MarkerTrack, PointStatus
+
+FEATURE_HEADER: tuple[str, ...] = ("time",) + CHANNELS
+MARKER_HEADER: tuple[str, ...] = ("frame", "time") + tuple(f"{m}_{a}" for m in MARKERS for a in "xy")
+
+
+def read_text(path: str | Path, what: str = "file") -> str:
+    """The text of a small input file; BadInput for a missing, empty, binary or undecodable one."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise BadInput(f"{what} not found", file=path) from None
+    except OSError as exc:
+        raise BadInput(f"cannot read {what}: {exc.strerror or exc}", file=path) from None
+    if not raw.strip():
+        raise BadInput(f"{what} is empty", file=path)
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        try:
+            return raw.decode("utf-16")
+        except UnicodeDecodeError:
+            raise BadInput(f"{what} is not valid UTF-16 text", file=path) from None
+    if b"\x00" in raw[:4096]:
+        raise BadInput(f"{what} is a binary file, not text", file=path,
+                       hint="expected a comma-separated text file")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise BadInput(f"{what} is not UTF-8 text (bad byte at offset {exc.start})", file=path,
+                       hint="is this a binary file?") from None
+
+
+def _table(path: Path, required: tuple[str, ...], what: str) -> tuple[list[str], np.ndarray]:
+    """Header and float matrix of a CSV; empty cells → NaN; errors name file, row and column."""
+    text = read_text(path, what)
+    lines = text.splitlines()
+    header = [h.strip() for h in lines[0].split(",")]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise BadInput(f"missing column(s) {', '.join(missing)}", file=path, where="header (row 1)",
+                       hint=f"expected the columns {','.join(required)}")
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        raise BadInput(f"duplicate column(s) {', '.join(dup)}", file=path, where="header (row 1)")
+    width = len(header)
+    rows: list[list[float]] = []
+    for k, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        cells = line.split(",")
+        if len(cells) != width:
+            raise BadInput(f"{len(cells)} cells where the header has {width}", file=path,
+                           where=f"row {k}", hint="a truncated or malformed line")
+        vals = []
+        for j, cell in enumerate(cells):
+            s = cell.strip()
+            if not s:
+                vals.append(np.nan)
+                continue
+            try:
+                v = float(s)
+            except ValueError:
+                raise BadInput(f"non-numeric cell {s[:40]!r}", file=path,
+                               where=f"row {k}, column {header[j]}") from None
+            if np.isinf(v):
+                raise BadInput(f"infinite value {s!r}", file=path, where=f"row {k}, column {header[j]}")
+            vals.append(v)
+        rows.append(vals)
+    if not rows:
+        raise BadInput(f"{what} has a header but no data rows", file=path)
+    return header, np.asarray(rows, dtype=np.float64)
+
+
+def _check_times(path: Path, times: np.ndarray) -> None:
+    bad = np.flatnonzero(np.isnan(times))
+    if bad.size:
+        raise BadInput("empty time cell", file=path, where=f"row {int(bad[0]) + 2}, column time")
+    if times.size > 1:
+        d = np.diff(times)
+        bad = np.flatnonzero(d <= 0)
+        if bad.size:
+            k = int(bad[0])
+            raise BadInput(f"times do not increase ({times[k]:g} then {times[k + 1]:g})", file=path,
+                           where=f"row {k + 3}, column time")
+
+
+def read_features_csv(path: str | Path) -> FeatureTrack:
+    """`<id>.features.csv` → FeatureTrack (channels in file order after `time`; NaN = missing)."""
+    path = Path(path)
+    header, data = _table(path, FEATURE_HEADER, "feature CSV")
+    ti = header.index("time")
+    times = data[:, ti]
+    _check_times(path, times)
+    chans = [h for h in header if h != "time"]
+    idx = [header.index(c) for c in chans]
+    return FeatureTrack(tuple(chans), times.copy(), np.ascontiguousarray(data[:, idx]))
+
+
+def marker_names(header: list[str]) -> tuple[str, ...]:
+    """Marker names from `<m>_x,<m>_y` column pairs, in header order."""
+    out = []
+    for h in header:
+        if h.endswith("_x") and f"{h[:-2]}_y" in header and h[:-2] not in out:
+            out.append(h[:-2])
+    return tuple(out)
+
+
+def read_markers_csv(path: str | Path) -> MarkerTrack:
+    """`<id>.markers.csv` → MarkerTrack; an empty x or y cell makes that point MISSING (NaN)."""
+    path = Path(path)
+    header, data = _table(path, MARKER_HEADER, "marker CSV")
+    times = data[:, header.index("time")]
+    _check_times(path, times)
+    frames = data[:, header.index("frame")]
+    if np.isnan(frames).any() or (frames != np.round(frames)).any():
+        k = int(np.flatnonzero(np.isnan(frames) | (frames != np.round(frames)))[0])
+        raise BadInput("frame number is not a whole number", file=path, where=f"row {k + 2}, column frame")
+    names = marker_names(header)
+    xy = np.stack([np.stack([data[:, header.index(f"{m}_x")], data[:, header.index(f"{m}_y")]], axis=1)
+                   for m in names], axis=1)
+    missing = np.isnan(xy).any(axis=2)
+    xy[missing] = np.nan
+    status = np.where(missing, PointStatus.MISSING, PointStatus.AUTO).astype(np.int8)
+    conf = np.where(missing, 0.0, 1.0).astype(np.float32)
+    return MarkerTrack(names, times.copy(), xy, status, conf)
+
+
+def frame_rate(times: np.ndarray, default: float = 25.0) -> float:
+    """Frame rate from sample times (median step), rounded to 1e-6 Hz."""
+    if len(times) < 2:
+        return default
+    return round(1.0 / float(np.median(np.diff(times))), 6)

@@ -1,0 +1,267 @@
+"""Robust video reading: seek by frame index, sequential reads without re-seeking, container times.
+
+`VideoReader` wraps `cv2.VideoCapture` so that callers (the tracker, the GUI's frame view) can ask
+for frame *i* and get exactly frame *i*: sequential requests are plain reads, short forward jumps
+are grabs, and long jumps are seeks that are verified against the frame's container timestamp
+(MPEG-1 seeks, for example, can land a few frames off). A truncated or corrupt file is readable
+up to its last good frame; `stopped_at` then says where reading failed.
+"""
+from __future__ import annotations
+
+import os
+from collections import OrderedDict
+from pathlib import Path
+from typing import Iterator
+
+# FFmpeg prints one line per damaged macroblock on stderr; the reader reports damage itself.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from core.errors import BadInput  # noqa: E402
+
+_FORWARD_GRAB_LIMIT = 48   # forward jumps up to this many frames are grabbed, not seeked
+_SEEK_BACKOFF = (0, 12, 48, 200)
+
+
+class VideoReader:
+    """Frame-accurate random and sequential access to one video file.
+
+    Attributes: `path`, `n_frames` (frames known readable; shrinks if the file ends early),
+    `n_frames_claimed` (what the container says), `fps`, `size` (width, height), `times` (seconds
+    per frame, from the container's timestamps once read, else index / fps), `stopped_at` (first
+    unreadable frame index, or None) and `stop_reason`.
+    """
+
+    def __init__(self, path: str | Path, cache_size: int = 16) -> None:
+        self.path = Path(path)
+        if not self.path.exists():
+            raise BadInput("video file not found", file=str(self.path))
+        if self.path.is_dir():
+            raise BadInput("is a folder, not a video file", file=str(self.path))
+        if self.path.stat().st_size == 0:
+            raise BadInput("video file is empty (0 bytes)", file=str(self.path),
+                           hint="re-export or re-copy the recording")
+        self._cap = cv2.VideoCapture(str(self.path))
+        if not self._cap.isOpened():
+            raise BadInput("cannot open as a video (unknown format, or a truncated file "
+                           "without its index)", file=str(self.path),
+                           hint="check the file plays; an mp4 cut short loses its index")
+        fps = float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        self.fps = fps if np.isfinite(fps) and 1.0 <= fps <= 1000.0 else 25.0
+        self.fps_from_container = self.fps == fps
+        claimed = int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        self.n_frames_claimed = max(claimed, 0)
+        self.stopped_at: int | None = None
+        self.stop_reason = ""
+        self._cur = -1          # index of the frame last grabbed (decoded) by the capture
+        self._t0: float | None = None
+        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._times_ms = np.full(max(self.n_frames_claimed, 1), np.nan)
+        self.cache_size = int(cache_size)
+        first = self._goto_and_read(0)
+        if first is None:
+            self.release()
+            raise BadInput("video has no readable frame (zero-length or corrupt)",
+                           file=str(self.path))
+        h, w = first.shape[:2]
+        self.size = (int(w), int(h))
+        self.n_frames = self.n_frames_claimed if self.n_frames_claimed > 0 else 1 << 30
+        self._remember(0, first)
+        if self.n_frames_claimed <= 0:      # container does not say: count by reading once
+            self.scan()
+
+    # ----- public API -------------------------------------------------------------------------
+    @property
+    def times(self) -> np.ndarray:
+        """(n_frames,) seconds: container timestamps where read and sane, else index / fps."""
+        n = self.n_frames
+        nominal = np.arange(n) / self.fps
+        ms = self._times_ms[:n]
+        if len(ms) < n:
+            ms = np.concatenate([ms, np.full(n - len(ms), np.nan)])
+        known = np.isfinite(ms)
+        if not known.any() or not self._container_times_sane(ms[known]):
+            return nominal
+        t = nominal.copy()
+        t0 = self._t0 or 0.0
+        t[known] = (ms[known] - t0) / 1000.0
+        # frames not read yet: continue from the nearest known time at the nominal rate
+        if not known.all():
+            idx = np.flatnonzero(known)
+            last = np.searchsorted(idx, np.arange(n), side="right") - 1
+            last = np.clip(last, 0, len(idx) - 1)
+            anchor = idx[last]
+            t[~known] = t[anchor[~known]] + (np.arange(n)[~known] - anchor[~known]) / self.fps
+        return t
+
+    @property
+    def times_source(self) -> str:
+        """'container' when the frame times come from the file's timestamps, else 'nominal'."""
+        ms = self._times_ms[: self.n_frames]
+        known = ms[np.isfinite(ms)]
+        return "container" if len(known) and self._container_times_sane(known) else "nominal"
+
+    def frame(self, i: int) -> np.ndarray:
+        """Frame `i` (BGR uint8, read-only: copy before drawing on it)."""
+        i = int(i)
+        if i < 0 or i >= self.n_frames:
+            raise BadInput(f"frame {i} is outside the video (0..{self.n_frames - 1})",
+                           file=str(self.path), where=f"frame {i}")
+        hit = self._cache.get(i)
+        if hit is not None:
+            self._cache.move_to_end(i)
+            return hit
+        img = self._goto_and_read(i)
+        if img is None:
+            raise BadInput(f"frame {i} cannot be read (file ends or is damaged at frame "
+                           f"{self.stopped_at})", file=str(self.path), where=f"frame {i}")
+        self._remember(i, img)
+        return img
+
+    def iter_frames(self, start: int = 0, end: int | None = None) -> Iterator[tuple[int, np.ndarray]]:
+        """Yield (index, frame) for start <= index < end, sequentially; stops early at damage."""
+        end = self.n_frames if end is None else min(int(end), self.n_frames)
+        i = max(int(start), 0)
+        if i >= end:
+            return
+        img = self.frame(i)
+        yield i, img
+        i += 1
+        while i < end:
+            hit = self._cache.get(i)
+            if hit is not None and self._cur != i - 1:
+                img = hit
+            else:
+                img = self._goto_and_read(i)
+                if img is None:
+                    return
+                if self.cache_size:
+                    self._remember(i, img)
+            yield i, img
+            i += 1
+
+    def read_range(self, start: int, end: int) -> list[np.ndarray]:
+        """Frames start..end-1 as a list (one seek, then sequential reads); for backward passes."""
+        return [img for _, img in self.iter_frames(start, end)]
+
+    def scan(self) -> int:
+        """Read the rest of the file once (grab only) to learn its true length and timestamps."""
+        if self.stopped_at is not None or self._cur + 1 >= self.n_frames:
+            return self.n_frames
+        limit = self.n_frames_claimed + 1000 if self.n_frames_claimed > 0 else 1 << 30
+        while self._cur + 1 < limit and self._grab():
+            pass
+        self._mark_end(self._cur + 1, "read failed")
+        return self.n_frames
+
+    def release(self) -> None:
+        """Close the file."""
+        if self._cap is not None:
+            self._cap.release()
+
+    def __enter__(self) -> "VideoReader":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def __len__(self) -> int:
+        return self.n_frames
+
+    # ----- internals --------------------------------------------------------------------------
+    def _remember(self, i: int, img: np.ndarray) -> None:
+        if self.cache_size <= 0:
+            return
+        img.flags.writeable = False
+        self._cache[i] = img
+        self._cache.move_to_end(i)
+        while len(self._cache) > self.cache_size:
+            self._cache.popitem(last=False)
+
+    def _record_time(self, i: int) -> None:
+        ms = float(self._cap.get(cv2.CAP_PROP_POS_MSEC))
+        if i >= len(self._times_ms):
+            grow = np.full(max(i + 1, 2 * len(self._times_ms)) - len(self._times_ms), np.nan)
+            self._times_ms = np.concatenate([self._times_ms, grow])
+        if np.isfinite(ms):
+            self._times_ms[i] = ms
+            if i == 0:
+                self._t0 = ms
+
+    def _container_times_sane(self, ms: np.ndarray) -> bool:
+        if len(ms) < 2:
+            return bool(len(ms) == 1 and np.isfinite(ms).all())
+        d = np.diff(ms) / 1000.0
+        period = 1.0 / self.fps
+        return bool(np.all(d > 0.2 * period) and np.all(d < 5.0 * period))
+
+    def _mark_end(self, i: int, reason: str) -> None:
+        """Reading failed at frame i: from now on the video has i frames."""
+        if i >= self.n_frames:
+            return
+        self.n_frames = max(i, 1)
+        if 0 < self.n_frames_claimed and i < self.n_frames_claimed:
+            self.stopped_at = i
+            self.stop_reason = reason
+        for k in [k for k in self._cache if k >= self.n_frames]:
+            del self._cache[k]
+
+    def _grab(self) -> bool:
+        """Decode the next frame (without converting it); keeps the index and times in step."""
+        if not self._cap.grab():
+            return False
+        self._cur += 1
+        self._record_time(self._cur)
+        return True
+
+    def _expected_ms(self, i: int) -> float:
+        if i < len(self._times_ms) and np.isfinite(self._times_ms[i]):
+            return float(self._times_ms[i])
+        return (self._t0 or 0.0) + 1000.0 * i / self.fps
+
+    def _grab_to(self, i: int) -> bool:
+        """Make frame i the grabbed frame: grab forward when close, else seek and verify."""
+        if i == self._cur:
+            return True
+        if 0 < i - self._cur <= _FORWARD_GRAB_LIMIT:
+            return self._grab_forward(i)
+        period_ms = 1000.0 / self.fps
+        for back in _SEEK_BACKOFF:
+            target = max(i - back, 0)
+            self._cap.set(cv2.CAP_PROP_POS_FRAMES, target)
+            if not self._cap.grab():
+                continue
+            got_ms = float(self._cap.get(cv2.CAP_PROP_POS_MSEC))
+            landed = target
+            if np.isfinite(got_ms):
+                landed = int(round((got_ms - (self._t0 or 0.0)) / period_ms))
+                if abs(got_ms - self._expected_ms(landed)) > 0.5 * period_ms:
+                    continue            # variable rate or odd timestamps: cannot verify here
+            if landed > i or landed < 0:
+                continue
+            self._cur = landed
+            self._record_time(landed)
+            return self._grab_forward(i)
+        # last resort: reopen and grab every frame from the start
+        self._cap.release()
+        self._cap = cv2.VideoCapture(str(self.path))
+        self._cur = -1
+        return self._grab_forward(i)
+
+    def _grab_forward(self, i: int) -> bool:
+        while self._cur < i:
+            if not self._grab():
+                self._mark_end(self._cur + 1, "read failed")
+                return False
+        return True
+
+    def _goto_and_read(self, i: int) -> np.ndarray | None:
+        if not self._grab_to(i):
+            return None
+        ok, img = self._cap.retrieve()
+        if not ok or img is None:
+            self._mark_end(i, "frame could not be decoded")
+            return None
+        return img

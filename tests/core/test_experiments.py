@@ -1,0 +1,145 @@
+"""The thesis protocol and experiments (METHOD §6) on a 20-utterance slice of vtl-speaker-a."""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.errors import BadInput
+from core.experiments import (ExperimentConfig, Settings, Task, make_split, prepare, read_ids,
+                              run_experiment, run_tasks, task_seed)
+from core.experiments.protocol import training_groups, training_sizes
+from tests.conftest import shared_path
+
+
+def test_split_is_seeded_disjoint_and_equal():
+    ids = [f"A_s1_{i:04d}" for i in range(120)]
+    s = make_split(ids, 0.1, 12, seed=0)
+    assert len(s.test) == 12 and len(s.train) == 108
+    assert [len(x) for x in s.subsets] == [9] * 12
+    assert not set(s.test) & set(s.train) and sorted(s.test + s.train) == ids
+    again = make_split(list(reversed(ids)), 0.1, 12, seed=0)      # order of input irrelevant
+    assert again.test == s.test and again.subsets == s.subsets
+    assert make_split(ids, 0.1, 12, seed=1).test != s.test
+    g = make_split([f"g{i:03d}" for i in range(200)], 0.1, 12, seed=0)
+    assert len(g.test) == 20 and len(g.train) == 180 and [len(x) for x in g.subsets] == [15] * 12
+    fold = s.without(3)
+    assert len(fold) == 99 and not set(fold) & set(s.subsets[3])
+    with pytest.raises(BadInput):
+        make_split(ids[:10], 0.1, 12)
+
+
+def test_training_sizes_and_groups():
+    assert training_sizes(12) == [1, 2, 3, 6, 12]
+    assert training_groups(12, 6) == [list(range(6)), list(range(6, 12))]
+    assert len(training_groups(12, 1)) == 12 and training_groups(12, 12) == [list(range(12))]
+    assert training_sizes(4) == [1, 2, 3, 4]
+
+
+def test_task_seed_is_stable():
+    assert task_seed(0, "md-cart", "fold", 3) == task_seed(0, "md-cart", "fold", 3)
+    assert task_seed(0, "md-cart", "fold", 3) != task_seed(1, "md-cart", "fold", 3)
+
+
+def test_read_ids_errors(tmp_path):
+    p = tmp_path / "ids.txt"
+    p.write_text("a\n# comment\n\nb, c\n")
+    assert read_ids(p, known={"a", "b", "c"}) == ["a", "b", "c"]
+    p.write_text("a\nzz\n")
+    with pytest.raises(BadInput, match="zz") as e:
+        read_ids(p, known={"a"})
+    assert "line 2" in str(e.value)
+    p.write_text("# nothing\n")
+    with pytest.raises(BadInput, match="empty"):
+        read_ids(p)
+
+
+@pytest.fixture(scope="module")
+def small_corpus(tmp_path_factory) -> Path:
+    """20 utterances of vtl-speaker-a (TextGrid + features) copied into a temporary folder."""
+    src = shared_path("corpus", "vtl-speaker-a")
+    out = tmp_path_factory.mktemp("vtl20")
+    for i in range(20):
+        for ext in (".TextGrid", ".features.csv"):
+            shutil.copy(src / f"A_s1_{i:04d}{ext}", out / f"A_s1_{i:04d}{ext}")
+    return out
+
+
+@pytest.fixture(scope="module")
+def small_utts(small_corpus):
+    from core.sources import load_utterances
+    return load_utterances(small_corpus)
+
+
+def test_pruning_equals_training_at_the_higher_threshold(small_utts):
+    from core.experiments.pruning import prune_model
+    from core.trees import TreeParams, train
+    data = prepare(small_utts)
+    for alg in ("md-cart", "ss-cart"):
+        low = train(data.db, alg, TreeParams(2, 0.0))
+        for thr in (0.002, 0.01, 0.05):
+            direct = train(data.db, alg, TreeParams(2, thr))
+            pruned = prune_model(low, thr)
+            tri = data.db.triphones() + [("sil", "O:", "sil"), ("p", "u:", "t")]
+            np.testing.assert_array_equal(pruned.predict(tri), direct.predict(tri))
+            assert [len(t.leaves) for t in pruned.trees] == [len(t.leaves) for t in direct.trees]
+
+
+def test_results_do_not_depend_on_job_count(small_utts):
+    data = prepare(small_utts)
+    split = make_split(data.ids, 0.1, 3, seed=0)
+    tasks = [Task(("t", alg, k), alg, Settings(3, 0.005), tuple(split.without(k)),
+                  tuple(split.subsets[k]), task_seed(0, alg, k), (("fold", k),))
+             for alg in ("md-cart", "km-cart", "dtr", "static") for k in range(2)]
+    one = run_tasks(data, tasks, jobs=1)
+    two = run_tasks(data, list(reversed(tasks)), jobs=2)
+    assert [r.task.key for r in one] == [r.task.key for r in two]
+    for a, b in zip(one, two):
+        np.testing.assert_array_equal(a.result.scores["rmse"], b.result.scores["rmse"])
+
+
+def test_experiment_suite_writes_records_and_tables(small_utts, tmp_path):
+    cfg = ExperimentConfig(test_fraction=0.1, n_subsets=3, seed=0, jobs=1,
+                           occupancy_values=(2, 8), improvement_values=(0.0, 0.01),
+                           sizes=(1, 3), max_folds=2)
+    outs = run_experiment("all", small_utts, tmp_path, cfg)
+    kinds = [o.kind for o in outs]
+    assert kinds == ["training-size", "sweep-occupancy", "sweep-improvement", "final"]
+    for k in kinds:
+        assert (tmp_path / f"{k}.csv").exists() and (tmp_path / f"{k}.json").exists()
+    for k in kinds[:3]:
+        assert (tmp_path / f"{k}.png").stat().st_size > 5000
+    assert not list(tmp_path.glob(".*part"))                 # no temporary leftovers
+    split = make_split([u.recording.id for u in small_utts], 0.1, 3, 0)
+    text = (tmp_path / "final.csv").read_text()
+    assert f"# test (2): {' '.join(split.test)}" in text and "# seed: 0" in text
+    assert (tmp_path / "test_ids.txt").read_text().split() == split.test
+    rec = json.loads((tmp_path / "sweep-occupancy.json").read_text())
+    assert rec["split"]["test"] == split.test
+    for alg in ("md-cart", "km-cart", "ss-cart", "dtr"):
+        rows = [r for r in rec["rows"] if r["algorithm"] == alg]
+        assert [r["min_occupancy"] for r in rows] == [2, 8]
+        best = min(rows, key=lambda r: r["rmse"])
+        assert rec["best"][alg]["min_occupancy"] == best["min_occupancy"]
+        assert all(r["n_eval"] == len(split.subsets[0]) + len(split.subsets[1]) for r in rows)
+    fin = json.loads((tmp_path / "final.json").read_text())
+    rows = fin["rows"]
+    thesis = [r for r in rows if r["protocol"] == "thesis"]
+    assert {(r["algorithm"], r["setting"]) for r in thesis} == \
+        {(a, s) for a in ("md-cart", "km-cart", "ss-cart", "dtr") for s in ("default", "tuned")} \
+        | {("static", "default")}
+    assert {r["protocol"] for r in rows} == {"thesis", "normalised"}
+    imp = json.loads((tmp_path / "sweep-improvement.json").read_text())
+    for r in thesis:
+        if r["setting"] == "tuned" and r["algorithm"] in imp["best"]:
+            assert r["min_improvement"] == imp["best"][r["algorithm"]]["min_improvement"]
+        assert r["n_train"] == len(split.train) and r["n_eval"] == 2
+        assert 0 < r["rmse"] and r["rmse_offset"] <= r["rmse"] + 1e-12
+    assert "| MD-CART | default |" in (tmp_path / "final.md").read_text()
+    # final alone reuses the sweeps recorded in the folder (same split and settings)
+    again = run_experiment("final", small_utts, tmp_path, cfg)
+    assert [o.kind for o in again] == ["final"]
+    assert [r["rmse"] for r in again[0].rows] == [r["rmse"] for r in outs[-1].rows]
