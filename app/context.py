@@ -12,6 +12,7 @@ from PySide6.QtCore import QObject, QSettings, Qt, QThread, Signal, Slot
 from PySide6.QtGui import QUndoStack
 
 from app.dialogs import Prompts
+from core.errors import BadInput
 from app.workers import WorkerRunner
 
 MAX_RECENT = 8
@@ -167,7 +168,12 @@ class AppContext(QObject):
             if found is None:
                 still.append((rec_id, kind, rel))
                 continue
-            project.relink_media(rec_id, kind, found.resolve())
+            try:
+                project.relink_media(rec_id, kind, found.resolve())
+            except BadInput as exc:   # not a file: say so, keep the recording as it was
+                self.prompts.error(self.window, "Relink media", str(exc))
+                still.append((rec_id, kind, rel))
+                continue
             self.sigMediaChanged.emit(rec_id)
         if still:
             self.status(f"{len(still)} media file(s) missing; their tracks are kept", 0)

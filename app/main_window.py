@@ -86,11 +86,11 @@ class MainWindow(QMainWindow):
         self._refresh_timer.timeout.connect(self.refresh_recordings)
         c = self.ctx
         c.sigProjectChanged.connect(self._on_project_changed)
-        c.sigRecordingsChanged.connect(lambda: self._invalidate(None))
-        c.sigMarkersChanged.connect(lambda rid, _f: self._invalidate(rid))
-        c.sigAlignmentChanged.connect(lambda rid: self._invalidate(None))
-        c.sigDatabaseChanged.connect(lambda: self._invalidate(None))
-        c.sigMediaChanged.connect(lambda rid: self._invalidate(None))
+        c.sigRecordingsChanged.connect(self._invalidate_all)
+        c.sigMarkersChanged.connect(self._invalidate_markers)
+        c.sigAlignmentChanged.connect(self._invalidate_all)
+        c.sigDatabaseChanged.connect(self._invalidate_all)
+        c.sigMediaChanged.connect(self._invalidate_all)
         c.sigStatusMessage.connect(self._show_status)
         c.sigRecentChanged.connect(self._fill_recent)
         c.session.sigRecordingChanged.connect(self.recordings.select)
@@ -123,14 +123,12 @@ class MainWindow(QMainWindow):
 
     def _build_status(self) -> None:
         sb = self.statusBar()
-        self.status_label = QLabel("")
         self.progress = QProgressBar()
         self.progress.setFixedWidth(240)
         self.progress.setTextVisible(True)
         self.cancel_button = QPushButton("Cancel")
         self.cancel_button.clicked.connect(self.ctx.runner.cancel)
         self.job_label = QLabel("")
-        sb.addWidget(self.status_label, 1)
         sb.addPermanentWidget(self.job_label)
         sb.addPermanentWidget(self.progress)
         sb.addPermanentWidget(self.cancel_button)
@@ -286,6 +284,12 @@ class MainWindow(QMainWindow):
             menu.menuAction().setVisible(self.workspaces[name] is current)
 
     # ---- recordings list ----------------------------------------------------------------------
+    def _invalidate_all(self, *_a) -> None:
+        self._invalidate(None)
+
+    def _invalidate_markers(self, rec_id: str, _frames=None) -> None:
+        self._invalidate(rec_id)
+
     def _invalidate(self, rec_id: str | None) -> None:
         if rec_id is None:
             self._rows_cache.clear()

@@ -8,6 +8,8 @@ channels on the 108-utterance training set; synthesis ≥ 500× real time.
 from __future__ import annotations
 
 import argparse
+import atexit
+import shutil
 import sys
 import tempfile
 import time
@@ -35,15 +37,16 @@ def best_of(fn, repeat: int) -> tuple[float, object]:
     return best, out
 
 
-def load(corpus: Path | None):
+def load(corpus: Path | None, demo: bool = False):
     if corpus is None:
         shared = REPO.parent / "shared" / "corpus" / "vtl-speaker-a"
-        if shared.exists():
+        if shared.exists() and not demo:
             corpus = shared
         else:
             from core.demo import generate_corpus
             corpus = Path(tempfile.mkdtemp(prefix="bench-demo-"))
-            print(f"../shared absent: generating a demo corpus in {corpus}")
+            atexit.register(shutil.rmtree, corpus, ignore_errors=True)
+            print(f"using a demo corpus generated in {corpus}")
             generate_corpus(corpus, n_utterances=24, seed=0)
     utts = read_corpus(corpus).utterances
     return corpus, utts
@@ -53,9 +56,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("corpus", nargs="?", type=Path)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--demo", action="store_true", help="use a generated demo corpus")
     args = ap.parse_args(argv)
 
-    corpus, utts = load(args.corpus)
+    corpus, utts = load(args.corpus, args.demo)
     from core.experiments.protocol import make_split
     split = make_split([u.recording.id for u in utts], seed=0)
     train_ids = set(split.train)

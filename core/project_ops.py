@@ -76,13 +76,13 @@ def import_utterances(project, utterances: Sequence[Utterance], folder: str | Pa
 
 
 def import_corpus(project, folder: str | Path, job: Job | None = None, phone_tier: str = "phones",
-                  replace_existing: bool = False) -> ImportReport:
+                  replace_existing: bool = False, alphabet: str = "xsampa") -> ImportReport:
     """Read and validate the whole corpus folder first, then write it all in one transaction:
     any bad input raises BadInput and leaves the project unchanged."""
     job = job or Job()
     folder = Path(folder)
     t0 = time.perf_counter()
-    read = read_corpus(folder, phone_tier=phone_tier, strict=True, job=job)
+    read = read_corpus(folder, phone_tier=phone_tier, strict=True, job=job, alphabet=alphabet)
     t1 = time.perf_counter()
     replaced = import_utterances(project, read.utterances, folder, replace_existing, job)
     t2 = time.perf_counter()

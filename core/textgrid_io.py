@@ -17,10 +17,10 @@ from .phonetics import (ALPHABETS, Inventory, convert_intervals_report, guess_al
 from .phonetics.alphabets import ALPHABET_NAMES
 
 _EPS = 1e-6
-_LONG_COUNT = re.compile(r"^\s*(intervals|points): size = (\d+)\s*$", re.M)
+_LONG_COUNT = re.compile(r"^[ \t]*(intervals|points): size = (\d+)\s*$", re.M)
 _SHORT_TIER = re.compile(r'^"(IntervalTier|TextTier)"[ \t]*\n[ \t]*"(?:[^"]|"")*"[ \t]*\n'
                          r"\s*(\S+)\s*\n\s*(\S+)\s*\n\s*(\d+)[ \t]*$", re.M)
-_NEGATIVE = re.compile(r"^\s*(xmin|xmax|number) = (-\S+)", re.M)
+_NEGATIVE = re.compile(r"^[ \t]*(xmin|xmax|number) ?= ?(-\S+)", re.M)
 
 
 @dataclass
@@ -141,6 +141,8 @@ def read_textgrid(path) -> Grid:
         try:
             if kind == "interval":
                 entries = [(float(s) + 0.0, float(e) + 0.0, str(lab)) for s, e, lab in t["entries"]]
+            elif fmt == "long":   # praatio unescapes "" in long-format interval texts, not marks
+                entries = [(float(s) + 0.0, str(lab).replace('""', '"')) for s, lab in t["entries"]]
             else:
                 entries = [(float(s) + 0.0, str(lab)) for s, lab in t["entries"]]
         except (TypeError, ValueError) as e:

@@ -95,6 +95,7 @@ class VideoView(QGraphicsView):
     sigMarkerClicked = Signal(int)                    # marker index pressed
     sigMarkerDragged = Signal(int, float, float)      # marker index, x, y (image px) while held
     sigMarkerDragFinished = Signal(int, float, float) # marker index, x, y on release (moved)
+    sigPlaceRequested = Signal(float, float)          # x, y (image px) Ctrl+clicked on the frame
     sigZoomChanged = Signal(float)                    # view scale (screen px per image px)
 
     def __init__(self, parent: QWidget | None = None):
@@ -266,6 +267,12 @@ class VideoView(QGraphicsView):
 
     def mousePressEvent(self, event) -> None:
         pos = event.position()
+        if (event.button() == Qt.MouseButton.LeftButton
+                and event.modifiers() & Qt.KeyboardModifier.ControlModifier):
+            p = self.mapToScene(pos.toPoint())
+            self.sigPlaceRequested.emit(p.x(), p.y())
+            event.accept()
+            return
         if event.button() == Qt.MouseButton.LeftButton:
             hit = self._hit(pos)
             if hit is not None:

@@ -34,6 +34,7 @@ def run(args) -> int:
     from app.dialogs import Prompts
     from app.main_window import MainWindow, create_app
 
+    _quiet_platform_noise()
     app = create_app(sys.argv[:1])
     prompts = _HeadlessPrompts() if args.screenshot is not None else Prompts()
     ctx = AppContext(prompts=prompts)
@@ -80,6 +81,16 @@ def _screenshot(app, window, out: Path) -> int:
         raise BadInput("could not write the screenshot", file=str(out))
     print(out)
     return 0
+
+
+def _quiet_platform_noise() -> None:
+    """Drop the offscreen plugin's one harmless warning; print every other Qt message."""
+    from PySide6.QtCore import qInstallMessageHandler
+
+    def handler(mode, context, message: str) -> None:
+        if "does not support propagateSizeHints" not in message:
+            print(message, file=sys.stderr)
+    qInstallMessageHandler(handler)
 
 
 class _HeadlessPrompts:

@@ -10,7 +10,7 @@ from pathlib import Path
 from app.cli.progress import cli_job
 from core.errors import BadInput
 
-ALPHABETS = ("xsampa", "arpabet", "ipa", "sampa")
+ALPHABETS = ("xsampa", "arpabet", "ipa", "sampa", "mocha", "auto")
 MAX_LISTED = 20
 
 
@@ -22,6 +22,8 @@ def register(sub) -> None:
     p.add_argument("corpus_dir", metavar="CORPUS_DIR")
     p.add_argument("--project", required=True, metavar="P.vlab")
     p.add_argument("--tier", default="phones", help="phone tier name (default: phones)")
+    p.add_argument("--alphabet", default="xsampa", choices=ALPHABETS,
+                   help="label alphabet of the phone tier (default: xsampa)")
     p.add_argument("--replace", action="store_true",
                    help="replace recordings already in the project (default: refuse)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -92,7 +94,8 @@ def cmd_import(args: argparse.Namespace) -> int:
                        file=folder)
     with _open_project(args.project, create=True) as project:
         report = import_corpus(project, folder, job=cli_job("import ", args.quiet),
-                               phone_tier=args.tier, replace_existing=args.replace)
+                               phone_tier=args.tier, replace_existing=args.replace,
+                               alphabet=args.alphabet)
     _print_problems(report.problems)
     print(f"imported {report.n_utterances} utterances ({report.n_phones} phones; "
           f"{report.n_with_features} with features, {report.n_with_markers} with markers, "

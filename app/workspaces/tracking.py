@@ -26,7 +26,7 @@ SHORTCUTS = [
     ("1 – 6", "select a marker"), ("Alt+arrows", "nudge the marker 0.5 px"),
     ("R", "re-track forward from this frame"), ("I", "interpolate the gap"),
     ("A", "accept the flagged frame"), ("Ctrl+Z / Ctrl+Shift+Z", "undo / redo"),
-    ("wheel / drag", "zoom / pan the video"), ("F / Z", "whole frame / zoom to markers"),
+    ("Ctrl+click", "put the selected marker there"), ("wheel / drag", "zoom / pan the video"), ("F / Z", "whole frame / zoom to markers"),
 ]
 
 
@@ -109,6 +109,7 @@ class TrackingWorkspace(QWidget):
         self.view.sigMarkerClicked.connect(self.session.select_marker)
         self.view.sigMarkerDragged.connect(lambda i, x, y: self.session.stage(i, (x, y)))
         self.view.sigMarkerDragFinished.connect(self._drag_finished)
+        self.view.sigPlaceRequested.connect(self._place_selected)
         self.timeline.sigFrameRequested.connect(self.session.set_frame)
         self.flags.sigFrameRequested.connect(self.session.set_frame)
         self.plot.sigFrameRequested.connect(self.session.set_frame)
@@ -363,6 +364,13 @@ class TrackingWorkspace(QWidget):
             return
         self.ctx.undo_stack.push(MoveMarker(self.ctx.project, s.rec_id, s.track, s.frame,
                                             marker, (x, y)))
+
+    def _place_selected(self, x: float, y: float) -> None:
+        """Ctrl+click: put the selected marker there (how a missing point is given a position)."""
+        s = self.session
+        if self._editable() and 0 <= s.selected < len(s.track.markers):
+            self.ctx.undo_stack.push(MoveMarker(self.ctx.project, s.rec_id, s.track, s.frame,
+                                                s.selected, (x, y)))
 
     def nudge(self, dx: float, dy: float) -> None:
         s = self.session

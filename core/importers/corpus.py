@@ -135,8 +135,8 @@ def check_track_covers(alignment: Alignment, track_end: float, fps: float, csv_n
     return []
 
 
-def _read_one(folder: Path, uid: str, files: dict[str, str], phone_tier: str, meta: dict,
-              texts: dict[str, str]) -> tuple[Utterance, list[str]]:
+def _read_one(folder: Path, uid: str, files: dict[str, str], phone_tier: str, alphabet: str,
+              meta: dict, texts: dict[str, str]) -> tuple[Utterance, list[str]]:
     problems: list[str] = []
     tg = folder / files["textgrid"]
     features: FeatureTrack | None = None
@@ -156,7 +156,7 @@ def _read_one(folder: Path, uid: str, files: dict[str, str], phone_tier: str, me
     if markers is not None and features is not None and len(markers.times) != len(features.times):
         problems.append(f"{uid}: markers.csv has {len(markers.times)} frames, features.csv "
                         f"{len(features.times)}")
-    alignment, warn = read_alignment_checked(tg, phone_tier)
+    alignment, warn = read_alignment_checked(tg, phone_tier, alphabet)
     problems.extend(warn)
     track = features if features is not None else None
     fps = frame_rate(track.times, float(meta.get("fps", 25.0) or 25.0)) if track is not None \
@@ -186,9 +186,12 @@ def _read_ema(folder: Path, uid: str, files: dict[str, str]):
 
 
 def read_corpus(folder: str | Path, phone_tier: str = "phones", strict: bool = True,
-                job: Job | None = None) -> CorpusRead:
+                job: Job | None = None, alphabet: str = "xsampa") -> CorpusRead:
     """Read and validate every utterance of a corpus folder; with strict=True any error raises
-    BadInput naming file and place (after all files were checked, listing how many failed)."""
+    BadInput naming file and place (after all files were checked, listing how many failed).
+
+    `alphabet` is that of the TextGrids' phone tier (xsampa, arpabet, ipa, sampa, mocha).
+    """
     folder = Path(folder)
     if not folder.exists():
         raise BadInput("corpus folder not found", file=folder)
@@ -215,7 +218,7 @@ def read_corpus(folder: str | Path, phone_tier: str = "phones", strict: bool = T
         job.step(k, len(ids), f"reading {uid}")
         try:
             if "textgrid" in index[uid]:
-                utt, probs = _read_one(folder, uid, index[uid], phone_tier, meta, texts)
+                utt, probs = _read_one(folder, uid, index[uid], phone_tier, alphabet, meta, texts)
             else:
                 utt, probs = _read_ema(folder, uid, index[uid])
         except BadInput as exc:

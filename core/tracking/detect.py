@@ -111,7 +111,7 @@ def detect_gray(gray: np.ndarray, origin: tuple[int, int],
     # opening drops the one-pixel rims that the local mean leaves along dark edges (mouth
     # corners), which would otherwise join a corner marker into an elongated blob
     bw = cv2.morphologyEx(bw, cv2.MORPH_OPEN, _OPEN_KERNEL)
-    n, _, stats, cents = cv2.connectedComponentsWithStats(bw, connectivity=8)
+    n, _, stats, cents = cv2.connectedComponentsWithStats(bw, connectivity=8, ltype=cv2.CV_16U)
     if n <= 1:
         return _empty(roi)
     stats = stats[1:]
@@ -139,10 +139,9 @@ def detect_gray(gray: np.ndarray, origin: tuple[int, int],
     k = np.flatnonzero(shape_ok)
     if len(k):
         win = 4 if params.unknown_size else params.window
-        cx, cy, height, ok = centroids(gray, xy[k, 0], xy[k, 1], win)
-        cx, cy, height, ok2 = centroids(gray, cx, cy, win)   # re-centred on the refined spot
+        cx, cy, height, ok = refine(gray, xy[k, 0], xy[k, 1], win)
         xy[k, 0], xy[k, 1], contrast[k] = cx, cy, height
-        shape_ok[k] = ok & ok2
+        shape_ok[k] = ok
     marker_like = shape_ok & (contrast >= params.min_contrast)
     _dedupe(xy, area, marker_like, r)
     xy[:, 0] += ox
@@ -169,21 +168,54 @@ def _dedupe(xy: np.ndarray, area: np.ndarray, marker_like: np.ndarray, r: float)
             marker_like[k[a] if area[k[a]] < area[k[b]] else k[b]] = False
 
 
-_GRIDS: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+@dataclass(frozen=True)
+class _Grid:
+    """Flat offsets of a (2 win + 5)^2 patch: its outer ring, inner window and disc weights."""
+
+    R: int
+    dy: np.ndarray          # (S*S,) row offsets
+    dx: np.ndarray          # (S*S,) column offsets
+    ring: np.ndarray        # indices into the patch of the one-pixel outer ring
+    core: np.ndarray        # indices of the inner (2 win + 1)^2 window
+    disc: np.ndarray        # (W*W,) float32 1 inside the round window, else 0
+    cy: np.ndarray          # (W*W,) float32 row offsets of the core
+    cx: np.ndarray          # (W*W,) float32 column offsets of the core
 
 
-def _grid(win: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Offsets of a (2 win + 5)^2 patch, its outer ring, and a disc mask over the inner window."""
+_GRIDS: dict[int, _Grid] = {}
+
+
+def _grid(win: int) -> _Grid:
     g = _GRIDS.get(win)
     if g is None:
         R = win + 2
         o = np.arange(-R, R + 1)
         yy, xx = np.meshgrid(o, o, indexing="ij")
-        ring = (np.abs(yy) == R) | (np.abs(xx) == R)
-        inner = yy[2:-2, 2:-2] ** 2 + xx[2:-2, 2:-2] ** 2
-        disc = (inner <= (win + 0.5) ** 2).astype(np.float32)
-        g = _GRIDS[win] = (yy, xx, ring, disc)
+        yy, xx = yy.ravel(), xx.ravel()
+        ring = np.flatnonzero((np.abs(yy) == R) | (np.abs(xx) == R))
+        core = np.flatnonzero((np.abs(yy) <= win) & (np.abs(xx) <= win))
+        disc = ((yy[core] ** 2 + xx[core] ** 2) <= (win + 0.5) ** 2).astype(np.float32)
+        g = _GRIDS[win] = _Grid(R, yy, xx, ring, core, disc, yy[core].astype(np.float32),
+                                xx[core].astype(np.float32))
     return g
+
+
+def _patches(gray: np.ndarray, x: np.ndarray, y: np.ndarray, g: _Grid
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(patches (K, S*S) uint8, centre columns, centre rows, inside-image mask)."""
+    gh, gw = gray.shape
+    R = g.R
+    xi = np.floor(x + 0.5).astype(np.intp)
+    yi = np.floor(y + 0.5).astype(np.intp)
+    ok = (xi >= R) & (yi >= R) & (xi < gw - R) & (yi < gh - R)
+    if not ok.all():
+        xi = np.minimum(np.maximum(xi, R), gw - R - 1)
+        yi = np.minimum(np.maximum(yi, R), gh - R - 1)
+    if not gray.flags.c_contiguous:
+        gray = np.ascontiguousarray(gray)
+    flat = gray.reshape(-1)
+    idx = (yi * gw + xi)[:, None] + (g.dy * gw + g.dx)[None, :]
+    return flat[idx], xi, yi, ok
 
 
 def centroids(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
@@ -191,54 +223,74 @@ def centroids(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
     """Half-height intensity-weighted centroids around many points at once.
 
     For each point the surround is the median of a one-pixel ring two pixels outside the
-    (2 win + 1)^2 window; weights are grey minus (surround + half the peak height), clipped at
-    zero. Returns (x, y, contrast, ok); windows that leave the image are not ok.
+    window; weights are grey minus (surround + half the peak height), clipped at zero, over a
+    round window of radius win + 0.5. Returns (x, y, contrast, ok); windows that leave the
+    image (or too faint blobs) are not ok.
     """
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
-    yy, xx, ring, disc = _grid(win)
-    R = win + 2
+    n = len(x)
+    g = _grid(win)
     gh, gw = gray.shape
-    xi = np.rint(np.nan_to_num(x, nan=-1e6)).astype(np.intp)
-    yi = np.rint(np.nan_to_num(y, nan=-1e6)).astype(np.intp)
-    ok = (xi - R >= 0) & (yi - R >= 0) & (xi + R < gw) & (yi + R < gh)
-    xi = np.clip(xi, R, max(gw - R - 1, R))
-    yi = np.clip(yi, R, max(gh - R - 1, R))
-    if gw < 2 * R + 1 or gh < 2 * R + 1:
-        z = np.zeros(len(x))
-        return x, y, z, np.zeros(len(x), bool)
-    patch = gray[yi[:, None, None] + yy, xi[:, None, None] + xx]        # (K, S, S) uint8
-    bg = np.median(patch[:, ring], axis=1).astype(np.float32)
-    core = patch[:, 2:-2, 2:-2].astype(np.float32)
-    height = core.reshape(len(x), -1).max(axis=1) - bg
-    wts = core - (bg + 0.5 * height)[:, None, None]
+    if n == 0 or gw < 2 * g.R + 1 or gh < 2 * g.R + 1:
+        return x.copy(), y.copy(), np.zeros(n), np.zeros(n, bool)
+    finite = np.isfinite(x) & np.isfinite(y)
+    if not finite.all():
+        x = np.where(finite, x, 0.0)
+        y = np.where(finite, y, 0.0)
+    patch, xi, yi, ok = _patches(gray, x, y, g)
+    ring = patch[:, g.ring]
+    mid = ring.shape[1] // 2
+    bg = np.partition(ring, mid, axis=1)[:, mid].astype(np.float32)
+    core = patch[:, g.core].astype(np.float32)
+    height = core.max(axis=1) - bg
+    wts = core - (bg + 0.5 * height)[:, None]
     np.maximum(wts, 0.0, out=wts)
-    wts *= disc                                 # round window: keeps teeth below a lip marker out
-    s = wts.sum(axis=(1, 2))
-    good = ok & (height > 1.0) & (s > 0)
-    s = np.where(s > 0, s, 1.0)
-    off = yy[2:-2, 2:-2]
-    cy = (wts * off).sum(axis=(1, 2)) / s
-    cx = (wts * off.T).sum(axis=(1, 2)) / s
-    return xi + cx, yi + cy, height.astype(np.float64), good
+    wts *= g.disc                               # round window: keeps teeth below a lip marker out
+    s = wts.sum(axis=1)
+    good = ok & finite & (height > 1.0) & (s > 0)
+    s[s <= 0] = 1.0
+    return (xi + (wts @ g.cx) / s, yi + (wts @ g.cy) / s, height.astype(np.float64), good)
+
+
+def centroid_window(gray: np.ndarray, x: float, y: float, win: int
+                    ) -> tuple[float, float, float] | None:
+    """One centroid (see centroids()): (x, y, contrast), or None."""
+    cx, cy, h, ok = centroids(gray, np.array([x]), np.array([y]), win)
+    if not ok[0]:
+        return None
+    return float(cx[0]), float(cy[0]), float(h[0])
+
+
+def refine(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """centroids(), repeated once for the points whose nearest pixel moved."""
+    cx, cy, h, ok = centroids(gray, x, y, win)
+    again = ok & ((np.floor(cx + 0.5) != np.floor(x + 0.5)) | (np.floor(cy + 0.5) != np.floor(y + 0.5)))
+    if again.any():
+        k = np.flatnonzero(again)
+        cx2, cy2, h2, ok2 = centroids(gray, cx[k], cy[k], win)
+        cx[k], cy[k], h[k] = cx2, cy2, h2
+        ok[k] = ok2
+    return cx, cy, h, ok
 
 
 def blob_shape(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
                ) -> tuple[np.ndarray, np.ndarray]:
-    """(area above half height, contrast) of the blobs at many points: for occlusion checks."""
+    """(area above half height inside the round window, contrast) at many points."""
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
-    yy, xx, ring, disc = _grid(win)
-    R = win + 2
+    g = _grid(win)
     gh, gw = gray.shape
-    if gw < 2 * R + 1 or gh < 2 * R + 1 or len(x) == 0:
+    if len(x) == 0 or gw < 2 * g.R + 1 or gh < 2 * g.R + 1:
         return np.zeros(len(x)), np.zeros(len(x))
-    xi = np.clip(np.rint(np.nan_to_num(x, nan=R)).astype(np.intp), R, gw - R - 1)
-    yi = np.clip(np.rint(np.nan_to_num(y, nan=R)).astype(np.intp), R, gh - R - 1)
-    patch = gray[yi[:, None, None] + yy, xi[:, None, None] + xx]
-    bg = np.median(patch[:, ring], axis=1).astype(np.float32)
-    core = patch[:, 2:-2, 2:-2].astype(np.float32)
-    height = core.reshape(len(x), -1).max(axis=1) - bg
-    above = (core >= (bg + 0.5 * height)[:, None, None]) & (disc > 0)
-    area = above.sum(axis=(1, 2)).astype(np.float64)
-    return area, height.astype(np.float64)
+    x = np.nan_to_num(x)
+    y = np.nan_to_num(y)
+    patch, _, _, _ = _patches(gray, x, y, g)
+    ring = patch[:, g.ring]
+    mid = ring.shape[1] // 2
+    bg = np.partition(ring, mid, axis=1)[:, mid].astype(np.float32)
+    core = patch[:, g.core].astype(np.float32)
+    height = core.max(axis=1) - bg
+    above = (core >= (bg + 0.5 * height)[:, None]) & (g.disc > 0)
+    return above.sum(axis=1).astype(np.float64), height.astype(np.float64)

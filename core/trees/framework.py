@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -82,7 +82,6 @@ class GrownTree:
     root_deviation: float
     threshold: float
     eps: float
-    notes: list[str] = field(default_factory=list)
 
 
 def _canonical_partitions(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -177,6 +176,9 @@ def _greedy(criterion: Criterion, idx: np.ndarray, X: np.ndarray, rows: np.ndarr
     reps, group = _canonical_partitions(rows[:, cand])
     sc = criterion.score(idx, X, rows[:, cand[reps]], deviation(X))
     scores = sc.values[group]                       # every question gets its partition's score
+    scores = np.where(np.isfinite(scores), scores, -np.inf)
+    if not np.isfinite(scores).any():
+        return None
     j = choose(scores, sc.scale, rank[cand])
     col = int(cand[j])
     if isinstance(criterion, MDCriterion):

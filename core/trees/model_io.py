@@ -3,6 +3,17 @@
 The JSON is deterministic (sorted keys, Python float repr, no set or dict-order dependence), so
 the same data and seed give byte-identical files. `from_json` checks every field it relies on
 and raises ModelError saying which one is wrong; never pickle.
+
+Layout (version 1):
+  {"schema": "visemelab.model", "version": 1, "algorithm": "md-cart", "n_points": 10,
+   "params": {"min_occupancy", "min_improvement", "eps_rel", "seed"}, "channels": [...],
+   "questions": [{"position": "C", "kind": "attr", "name": "vowel"}, ...],   # used ones only
+   "trees": [{"channel", "root_deviation", "threshold", "eps",
+              "nodes": [{"count", "mean": [10], "question": i, "yes": j, "no": k,
+                         "forced", "delta_d", "score"?}          # a split (node 0 is the root)
+                        | {"count", "mean": [10], "std": [10],
+                           "members": [["utt id", centre index], ...]}]}],   # a leaf
+   "training": {"n_trivisemes", "utterances": [...]}, "warnings": [...]}
 """
 from __future__ import annotations
 
@@ -115,6 +126,11 @@ class Model:
 
     def tree(self, channel: str) -> Tree:
         return self.trees[self.channels.index(channel)]
+
+    @property
+    def n_leaves(self) -> list[int]:
+        """Leaves per channel tree."""
+        return [len(t.leaves) for t in self.trees]
 
     def answers(self, triphones: Sequence[tuple[str, str, str]]) -> np.ndarray:
         """(N, len(questions)) answers of the model's questions for the triphones."""

@@ -194,18 +194,24 @@ def test_import_preview_then_import(make_window, gui_corpus, prompts, tmp_path, 
                     timeout=20000)
     qtbot.waitUntil(lambda: w.recordings.ids == ["demo_0000", "demo_0001"], timeout=5000)
     assert w.recordings.row_text("demo_0000")[2] == "✓"
+    assert w.recordings.row_text("demo_0000")[5] == "✓"      # aligned
+    # building the database is a job too; the list then shows the recordings in the DB
+    with qtbot.waitSignal(w.ctx.runner.sigFinished, timeout=30000) as b:
+        w.act_build.trigger()
+    assert b.args[0].kind == "done", b.args[0].trace
+    qtbot.waitUntil(lambda: w.recordings.row_text("demo_0001")[6] == "✓", timeout=5000)
 
 
 def test_settings_recent_and_layout_persist(make_window, project_path, tmp_path):
     ini = tmp_path / "layout.ini"
     w = make_window(project_path, settings_file=ini)
     assert list(w.workspaces) == ["tracking"] and w.tabs.count() == 1
-    w.resize(1111, 777)
+    w.resize(711, 533)   # within the offscreen screen (800×600), which restore clamps to
     w.close()
     w2 = make_window(settings_file=ini, size=None)
     assert w2.ctx.recent_projects()[0] == str(project_path.resolve())
     assert w2.recent_menu.actions()[0].text() == str(project_path.resolve())
-    assert (w2.width(), w2.height()) == (1111, 777)
+    assert (w2.width(), w2.height()) == (711, 533)
     # Edit menu: undo/redo with the standard shortcuts; the help overlay lists every key
     keys = [s.toString() for s in w2.act_undo.shortcuts()] + \
         [s.toString() for s in w2.act_redo.shortcuts()]

@@ -93,6 +93,12 @@ def test_keyboard_navigation_and_flagged_frames(tracking, qtbot):
     x = ws.timeline._x_of(9)
     qtbot.mouseClick(ws.timeline, Qt.MouseButton.LeftButton, pos=QPoint(int(x), 5))
     assert s.frame == 9
+    # Space plays (the frame advances on the timer) and pauses
+    qtbot.keyClick(v, Qt.Key.Key_Space)
+    assert ws.playing
+    qtbot.waitUntil(lambda: s.frame >= 11, timeout=3000)
+    qtbot.keyClick(v, Qt.Key.Key_Space)
+    assert not ws.playing and not ws.play_timer.isActive()
 
 
 def test_nudges_merge_and_accept(tracking, qtbot, project_path):
@@ -139,3 +145,10 @@ def test_interpolate_gap(tracking, qtbot, project_path):
     assert (track.status[20:24, 4] == PointStatus.INTERPOLATED).all()
     w.ctx.undo_stack.undo()
     assert np.isnan(s.track.xy[20:24, 4]).all()
+    # a missing point gets a position by Ctrl+click with its marker selected
+    qtbot.keyClick(ws.view, Qt.Key.Key_5)
+    target = ws.view.mapFromScene(150.0, 130.0)
+    qtbot.mouseClick(ws.view.viewport(), Qt.MouseButton.LeftButton,
+                     Qt.KeyboardModifier.ControlModifier, target)
+    assert s.track.status[21, 4] == PointStatus.CORRECTED
+    np.testing.assert_allclose(s.track.xy[21, 4], [150.0, 130.0], atol=1.0 / ws.view.zoom)

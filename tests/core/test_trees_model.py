@@ -57,19 +57,19 @@ def random_db(n=300, seed=1) -> VisemeDB:
 def test_perfect_split_by_one_attribute(algorithm):
     db = bilabial_db()
     m = train(db, algorithm, TreeParams(min_occupancy=3, min_improvement=0.01))
-    for tree in m.trees:
+    ids = m.leaf_ids([("sil", c, "sil") for c in BILABIAL + ALVEOLAR])
+    for c, tree in enumerate(m.trees):
         root = tree.nodes[0]
         q = m.questions[root.question]
         assert q.position == "C" and not root.forced       # every forced tier was skipped
-        # the root question separates bilabial from alveolar centres exactly
-        ids = m.leaf_ids([("sil", c, "sil") for c in BILABIAL + ALVEOLAR])
-        side = [tree.nodes[root.yes].members, tree.nodes[root.no].members]
-        assert len(side[0]) == len(side[1]) == 24
+        # the root question separates bilabial from alveolar centres exactly, then stops
+        assert tree.nodes[root.yes].is_leaf and tree.nodes[root.no].is_leaf
+        assert len(set(ids[:3, c])) == 1 and len(set(ids[3:, c])) == 1 and ids[0, c] != ids[3, c]
+        assert tree.nodes[root.yes].count == tree.nodes[root.no].count == 24
     yes = m.predict([("sil", "p", "sil")])[0]
     no = m.predict([("sil", "t", "sil")])[0]
     np.testing.assert_allclose(yes[0], 4.0 - np.linspace(0, 1, 10), atol=0.01)
     np.testing.assert_allclose(no[1], 101.0 + np.linspace(0, 1, 10), atol=0.01)
-    assert len(set(map(tuple, ids[:3]))) == 1 and len(set(map(tuple, ids[3:]))) == 1
 
 
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
@@ -132,7 +132,7 @@ def test_no_split_possible_warns_and_gives_single_leaves():
     with pytest.warns(TreeWarning, match="single leaf"):
         m = train(db, "ss-cart", TreeParams(min_occupancy=100))
     assert all(len(t.nodes) == 1 for t in m.trees) and len(m.warnings) == 2
-    np.testing.assert_allclose(m.predict([("a", "b", "c")[:0] + ("sil", "m", "sil")])[0],
+    np.testing.assert_allclose(m.predict([("sil", "m", "sil")])[0],
                                np.stack([db.trajectories(c).mean(axis=0) for c in db.channels]))
     assert Model.from_json(m.to_json()).warnings == m.warnings
 

@@ -1,0 +1,274 @@
+"""Marker identification: who is who at the start, and frame-to-frame assignment after that.
+
+- `find_layout`: the six markers on the first clear frame from the expected face layout (nose on
+  top, chin at the bottom, the lips between, the corners left and right).
+- `snap_init`: a manual start (`--init`), checked and snapped to the detected blobs.
+- `KalmanCV`: one constant-velocity Kalman filter per marker, run as a batch.
+- `assign`: Hungarian matching (`scipy.optimize.linear_sum_assignment`) with gating.
+- `flow_bridge`: pyramidal Lucas-Kanade optical flow for markers without a detection.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import cv2
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from core.errors import BadInput
+from core.model import MARKERS
+
+from .detect import Detections, centroid_window, to_gray
+
+NOSE, CHIN, TOP, BOTTOM, LEFT, RIGHT = range(6)
+
+
+@dataclass
+class Layout:
+    """Six identified markers on one frame: positions (6, 2) in MARKERS order, and a score."""
+
+    xy: np.ndarray
+    area: np.ndarray
+    contrast: np.ndarray
+    score: float
+
+
+def _roles(pts: np.ndarray) -> np.ndarray:
+    """For (K, 6, 2) point sets, the index permutation (K, 6) into MARKERS order.
+
+    Left and right are the extreme x; the other four, top to bottom, are nose, top, bottom, chin.
+    """
+    k = pts.shape[0]
+    ox = np.argsort(pts[:, :, 0], axis=1)
+    left, right = ox[:, 0], ox[:, 5]
+    mid = ox[:, 1:5]
+    my = np.take_along_axis(pts[:, :, 1], mid, axis=1)
+    oy = np.take_along_axis(mid, np.argsort(my, axis=1), axis=1)
+    perm = np.empty((k, 6), dtype=np.intp)
+    perm[:, NOSE], perm[:, TOP], perm[:, BOTTOM], perm[:, CHIN] = oy.T
+    perm[:, LEFT], perm[:, RIGHT] = left, right
+    return perm
+
+
+def layout_score(xy: np.ndarray, area: np.ndarray | None = None) -> np.ndarray:
+    """Badness of (K, 6, 2) candidate layouts in MARKERS order; inf where the layout is wrong."""
+    xy = np.asarray(xy, dtype=np.float64)
+    n, c, t, b, l, r = (xy[:, i] for i in range(6))
+    width = r[:, 0] - l[:, 0]
+    height = c[:, 1] - n[:, 1]
+    mid_x = 0.5 * (l[:, 0] + r[:, 0])
+    mid_y = 0.5 * (t[:, 1] + b[:, 1])
+    w = np.maximum(width, 1e-6)
+    ok = (width > 8) & (height > 8)
+    ok &= (n[:, 1] < t[:, 1]) & (t[:, 1] < b[:, 1]) & (b[:, 1] < c[:, 1])
+    ok &= (l[:, 0] < np.minimum(t[:, 0], b[:, 0]) - 0.15 * w)
+    ok &= (r[:, 0] > np.maximum(t[:, 0], b[:, 0]) + 0.15 * w)
+    ok &= (width / np.maximum(height, 1e-6) > 0.35) & (width / np.maximum(height, 1e-6) < 2.5)
+    ok &= (b[:, 1] - t[:, 1]) < 0.9 * w                      # the lips are not wider apart than wide
+    ok &= (t[:, 1] - n[:, 1]) > 0.08 * height
+    ok &= (c[:, 1] - b[:, 1]) > 0.08 * height
+    dev_mid = np.abs(np.stack([n[:, 0], c[:, 0], t[:, 0], b[:, 0]], 1) - mid_x[:, None]) / w[:, None]
+    ok &= dev_mid.max(axis=1) < 0.25
+    corner_dy = np.abs(np.stack([l[:, 1], r[:, 1]], 1) - mid_y[:, None]) / w[:, None]
+    ok &= corner_dy.max(axis=1) < 0.35
+    ok &= np.abs(l[:, 1] - r[:, 1]) < 0.4 * w
+    score = dev_mid.sum(axis=1) + corner_dy.sum(axis=1)
+    if area is not None:
+        a = np.asarray(area, dtype=np.float64)
+        ratio = a.max(axis=1) / np.maximum(a.min(axis=1), 1e-6)
+        ok &= ratio < 2.6                                     # all markers are the same size
+        score = score + 0.2 * np.log(ratio)
+    return np.where(ok, score, np.inf)
+
+
+def find_layout(det: Detections, max_candidates: int = 18) -> Layout | None:
+    """The best six marker-like blobs in the expected face layout, or None."""
+    m = det.markers()
+    if len(m) < 6:
+        return None
+    if len(m) > max_candidates:                  # keep the strongest, roundest blobs
+        order = np.argsort(-(m.contrast * np.minimum(m.roundness, 1.0)))[:max_candidates]
+        m = m.select(np.sort(order))
+    combos = np.array(list(combinations(range(len(m)), 6)), dtype=np.intp)
+    pts = m.xy[combos]
+    perm = _roles(pts)
+    sel = np.take_along_axis(combos, perm, axis=1)
+    scores = layout_score(m.xy[sel], m.area[sel])
+    best = int(np.argmin(scores))
+    if not np.isfinite(scores[best]):
+        return None
+    idx = sel[best]
+    return Layout(m.xy[idx].copy(), m.area[idx].copy(), m.contrast[idx].copy(),
+                  float(scores[best]))
+
+
+def parse_init(text: str) -> dict[str, tuple[float, float]]:
+    """'nose=x,y;chin=x,y;...' into {name: (x, y)}; BadInput naming what is wrong."""
+    out: dict[str, tuple[float, float]] = {}
+    for part in filter(None, (p.strip() for p in str(text).split(";"))):
+        name, sep, val = part.partition("=")
+        name = name.strip().lower()
+        if not sep or name not in MARKERS:
+            raise BadInput(f"--init entry {part!r} is not marker=x,y", where="--init",
+                           hint=f"markers are {', '.join(MARKERS)}")
+        try:
+            x, y = (float(v) for v in val.split(","))
+        except ValueError:
+            raise BadInput(f"--init entry {part!r}: position is not two numbers x,y",
+                           where="--init") from None
+        if name in out:
+            raise BadInput(f"--init gives {name} twice", where="--init")
+        out[name] = (x, y)
+    return out
+
+
+def check_init(init: dict, size: tuple[int, int]) -> np.ndarray:
+    """A manual start as (6, 2) in MARKERS order; BadInput if a marker is missing or outside."""
+    missing = [m for m in MARKERS if m not in init]
+    if missing:
+        raise BadInput(f"--init is missing marker(s): {', '.join(missing)}", where="--init",
+                       hint="give all six: " + ";".join(f"{m}=x,y" for m in MARKERS))
+    extra = [k for k in init if k not in MARKERS]
+    if extra:
+        raise BadInput(f"--init names unknown marker(s): {', '.join(map(str, extra))}",
+                       where="--init")
+    w, h = size
+    xy = np.zeros((len(MARKERS), 2))
+    for i, m in enumerate(MARKERS):
+        try:
+            x, y = (float(v) for v in init[m])
+        except (TypeError, ValueError):
+            raise BadInput(f"--init {m}: position is not two numbers", where="--init") from None
+        if not (np.isfinite(x) and np.isfinite(y) and 0 <= x <= w - 1 and 0 <= y <= h - 1):
+            raise BadInput(f"--init {m}=({x:g}, {y:g}) is outside the image ({w}x{h})",
+                           where="--init")
+        xy[i] = (x, y)
+    return xy
+
+
+def snap_init(xy: np.ndarray, det: Detections, frame: np.ndarray, win: int,
+              snap_radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Move each manual point to the nearest marker-like blob within snap_radius.
+
+    Points with no blob nearby are refined in place (a faint marker) or kept as given.
+    Returns (xy, area (NaN where unknown), found mask).
+    """
+    out = np.array(xy, dtype=np.float64)
+    area = np.full(len(out), np.nan)
+    found = np.zeros(len(out), bool)
+    m = det.markers()
+    used: set[int] = set()
+    if len(m):
+        d = np.hypot(out[:, None, 0] - m.xy[None, :, 0], out[:, None, 1] - m.xy[None, :, 1])
+        rows, cols = linear_sum_assignment(np.where(d <= snap_radius, d, 1e6))
+        for i, j in zip(rows, cols):
+            if d[i, j] <= snap_radius:
+                out[i] = m.xy[j]
+                area[i] = m.area[j]
+                found[i] = True
+                used.add(j)
+    gray = to_gray(frame)
+    for i in np.flatnonzero(~found):
+        c = centroid_window(gray, out[i, 0], out[i, 1], win)
+        if c is not None and np.hypot(c[0] - out[i, 0], c[1] - out[i, 1]) < snap_radius:
+            out[i] = c[:2]
+    return out, area, found
+
+
+class KalmanCV:
+    """Constant-velocity Kalman filters for M points at once (x and y share one covariance)."""
+
+    def __init__(self, xy: np.ndarray, accel_sigma: float = 3.0, meas_sigma: float = 0.25,
+                 init_vel_sigma: float = 3.0) -> None:
+        m = len(xy)
+        self.pos = np.array(xy, dtype=np.float64)
+        self.vel = np.zeros((m, 2))
+        self.P = np.zeros((m, 2, 2))
+        self.P[:, 0, 0] = meas_sigma ** 2
+        self.P[:, 1, 1] = init_vel_sigma ** 2
+        q = accel_sigma ** 2
+        self.Q = np.array([[0.25 * q, 0.5 * q], [0.5 * q, q]])
+        self.R = meas_sigma ** 2
+
+    def predict(self) -> np.ndarray:
+        """Advance one frame; returns the predicted positions (M, 2)."""
+        self.pos = self.pos + self.vel
+        P = self.P
+        p00 = P[:, 0, 0] + 2 * P[:, 0, 1] + P[:, 1, 1]
+        p01 = P[:, 0, 1] + P[:, 1, 1]
+        P[:, 0, 0] = p00
+        P[:, 0, 1] = P[:, 1, 0] = p01
+        P += self.Q
+        return self.pos
+
+    def sigma(self) -> np.ndarray:
+        """(M,) innovation standard deviation of each point, px."""
+        return np.sqrt(self.P[:, 0, 0] + self.R)
+
+    def update(self, mask: np.ndarray, z: np.ndarray) -> None:
+        """Correct the points in `mask` with measurements z (M, 2) (rows outside mask ignored)."""
+        if not mask.any():
+            return
+        P = self.P[mask]
+        s = P[:, 0, 0] + self.R
+        k0 = P[:, 0, 0] / s
+        k1 = P[:, 1, 0] / s
+        nu = z[mask] - self.pos[mask]
+        self.pos[mask] += k0[:, None] * nu
+        self.vel[mask] += k1[:, None] * nu
+        p00 = (1 - k0) * P[:, 0, 0]
+        p01 = (1 - k0) * P[:, 0, 1]
+        p11 = P[:, 1, 1] - k1 * P[:, 0, 1]
+        P[:, 0, 0], P[:, 0, 1], P[:, 1, 0], P[:, 1, 1] = p00, p01, p01, p11
+        self.P[mask] = P
+
+    def reset(self, i: int, xy, vel=None, vel_sigma: float = 3.0) -> None:
+        """Put point i at xy (a correction), optionally with a velocity."""
+        self.pos[i] = xy
+        self.vel[i] = (0.0, 0.0) if vel is None else vel
+        self.P[i] = np.diag([self.R, vel_sigma ** 2])
+
+
+def assign(pred: np.ndarray, gate: np.ndarray, cand: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Hungarian matching of predictions (M, 2) to candidates (N, 2) within per-point gates.
+
+    Returns (match (M,) candidate index or -1, distance (M,) to the match or inf).
+    """
+    m = len(pred)
+    match = np.full(m, -1, dtype=np.intp)
+    dist = np.full(m, np.inf)
+    if len(cand) == 0:
+        return match, dist
+    d = np.hypot(pred[:, None, 0] - cand[None, :, 0], pred[:, None, 1] - cand[None, :, 1])
+    valid = d <= gate[:, None]
+    valid &= np.isfinite(d)
+    if not valid.any():
+        return match, dist
+    cost = np.where(valid, (d / gate[:, None]) ** 2, 1e6)
+    rows, cols = linear_sum_assignment(cost)
+    ok = valid[rows, cols]
+    match[rows[ok]] = cols[ok]
+    dist[rows[ok]] = d[rows[ok], cols[ok]]
+    return match, dist
+
+
+_LK = dict(winSize=(15, 15), maxLevel=2,
+           criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.03))
+
+
+def flow_bridge(prev_gray: np.ndarray, gray: np.ndarray, pts: np.ndarray,
+                max_fb_error: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Lucas-Kanade flow of pts (K, 2) from prev_gray to gray, with a forward-backward check.
+
+    Both images share one coordinate frame. Returns (new points (K, 2), ok (K,)).
+    """
+    if len(pts) == 0:
+        return pts.copy(), np.zeros(0, bool)
+    p0 = np.ascontiguousarray(pts, dtype=np.float32).reshape(-1, 1, 2)
+    p1, st1, _ = cv2.calcOpticalFlowPyrLK(prev_gray, gray, p0, None, **_LK)
+    p0b, st2, _ = cv2.calcOpticalFlowPyrLK(gray, prev_gray, p1, None, **_LK)
+    fb = np.linalg.norm((p0b - p0).reshape(-1, 2), axis=1)
+    ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb < max_fb_error)
+    return p1.reshape(-1, 2).astype(np.float64), ok
