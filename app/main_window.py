@@ -7,7 +7,7 @@ from pathlib import Path
 from PySide6.QtCore import QByteArray, Qt, QTimer
 from PySide6.QtGui import QAction, QColor, QKeySequence, QPalette
 from PySide6.QtWidgets import (QApplication, QDockWidget, QLabel, QMainWindow, QMenu,
-                               QProgressBar, QPushButton, QTabWidget, QWidget)
+                               QProgressBar, QPushButton, QSplitter, QTabWidget, QWidget)
 
 from app import workspaces
 from app.context import AppContext
@@ -94,6 +94,7 @@ class MainWindow(QMainWindow):
         c.sigStatusMessage.connect(self._show_status)
         c.sigRecentChanged.connect(self._fill_recent)
         c.session.sigRecordingChanged.connect(self.recordings.select)
+        c.session.sigRecordingChanged.connect(self._show_recording_info)
         self._restore_layout()
         self._on_project_changed()
 
@@ -101,9 +102,18 @@ class MainWindow(QMainWindow):
     def _build_recordings(self) -> None:
         self.recordings = RecordingsList()
         self.recordings.sigRecordingSelected.connect(self.open_recording)
+        self.rec_info = QLabel("")
+        self.rec_info.setWordWrap(True)
+        self.rec_info.setAlignment(Qt.AlignmentFlag.AlignTop | Qt.AlignmentFlag.AlignLeft)
+        self.rec_info.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        self.rec_info.setContentsMargins(6, 6, 6, 6)
+        panel = QSplitter(Qt.Orientation.Vertical)
+        panel.addWidget(self.recordings)
+        panel.addWidget(self.rec_info)
+        panel.setSizes([520, 260])
         dock = QDockWidget("Recordings", self)
         dock.setObjectName("recordings_dock")
-        dock.setWidget(self.recordings)
+        dock.setWidget(panel)
         dock.setFeatures(QDockWidget.DockWidgetFeature.DockWidgetMovable
                          | QDockWidget.DockWidgetFeature.DockWidgetFloatable)
         self.addDockWidget(Qt.DockWidgetArea.LeftDockWidgetArea, dock)
@@ -282,6 +292,26 @@ class MainWindow(QMainWindow):
         current = self.tabs.widget(index)
         for name, menu in self.workspace_menus.items() if hasattr(self, "workspace_menus") else ():
             menu.menuAction().setVisible(self.workspaces[name] is current)
+
+    def _show_recording_info(self, rec_id: str) -> None:
+        s = self.ctx.session
+        rec = s.recording
+        if rec is None:
+            self.rec_info.setText("")
+            return
+        size = f"{rec.frame_size[0]}×{rec.frame_size[1]}" if rec.frame_size else "?"
+        rows = [("recording", rec.id), ("transcript", rec.transcript or "—"),
+                ("duration", f"{rec.duration:.2f} s" if rec.duration else "—"),
+                ("video", f"{size} @ {rec.fps:g} fps"), ("file", rec.video or "—"),
+                ("source", rec.source or "—")]
+        if s.media_error:
+            rows.append(("status", f"<span style='color:#ff9f43'>{s.media_error}</span>"))
+        if self.ctx.project is not None:
+            n = len(self.ctx.project.corrections(rec.id))
+            rows.append(("corrections", f"{n} logged"))
+        self.rec_info.setText("<table cellspacing=2>" + "".join(
+            f"<tr><td style='color:#8a8f98'>{k}&nbsp;</td><td>{v}</td></tr>" for k, v in rows)
+            + "</table>")
 
     # ---- recordings list ----------------------------------------------------------------------
     def _invalidate_all(self, *_a) -> None:

@@ -89,7 +89,9 @@ class RecordingSession(QObject):
         try:
             from core.tracking import VideoReader
             self.reader = VideoReader(path)
-            self.frames = FrameCache(self.reader)
+            # a second reader decodes forward in the background, so later seeks are cache hits
+            self.frames = FrameCache(self.reader, background_reader=VideoReader(path))
+            self.frames.start_prefill(self.frame)
         except Exception as exc:  # unreadable video: show the tracks without frames
             self.reader, self.frames = None, None
             self.media_error = f"cannot read video: {exc}"

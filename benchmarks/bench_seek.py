@@ -4,7 +4,8 @@ Usage: QT_QPA_PLATFORM=offscreen .venv/bin/python benchmarks/bench_seek.py [--n 
 
 For each codec it makes a 1280×720 demo corpus, imports it into a project, opens the workstation
 offscreen and times, per frame: `session.set_frame(i)` + a synchronous repaint of the video view
-(frame cache lookup/decode, QImage/QPixmap conversion, marker overlay, timeline/plot cursors).
+(frame cache lookup/decode, QImage/QPixmap conversion, marker overlay, timeline/plot cursors),
+with the cache warm (background prefill done) and cold (no cache: every seek decodes).
 It compares that with `VideoReader.frame(i)` alone (decode only) on a fresh reader, for random
 seeks, sequential steps as fast as possible, and sequential play at the video's frame rate.
 """
@@ -44,12 +45,22 @@ def decode_only(video: Path, order: list[int]) -> list[float]:
     return out
 
 
-def seek_and_draw(app, window, rec_id: str, order: list[int], pace_s: float = 0.0) -> list[float]:
+def seek_and_draw(app, window, rec_id: str, order: list[int], pace_s: float = 0.0,
+                  warm: bool = True) -> list[float]:
+    """ms per set_frame + synchronous repaint; `warm` waits for the background prefill first."""
     ws = window.workspaces["tracking"]
     s = window.ctx.session
     s.set_recording("")
     window.open_recording(rec_id)
     app.processEvents()
+    if warm:
+        t0 = time.perf_counter()
+        while not s.frames.idle() and time.perf_counter() - t0 < 30:
+            time.sleep(0.01)
+    else:
+        s.frames.close()                   # no prefill, no read-ahead: every seek decodes
+        from widgets.frame_cache import FrameCache
+        s.frames = FrameCache(s.reader, read_ahead=0)
     s.set_frame(order[0] + 1 if order[0] == 0 else 0)
     app.processEvents()
     out = []
@@ -108,13 +119,15 @@ def main(argv=None) -> int:
         r = {"frames": n, "video": video.name,
              "decode_random": stats(decode_only(video, random_order)),
              "decode_sequential": stats(decode_only(video, seq)),
+             "seek_draw_random_cold": stats(seek_and_draw(app, w, ids[0], random_order,
+                                                          warm=False)),
              "seek_draw_random": stats(seek_and_draw(app, w, ids[0], random_order)),
              "seek_draw_sequential": stats(seek_and_draw(app, w, ids[0], seq)),
              "seek_draw_play": stats(seek_and_draw(app, w, ids[0], seq, 1.0 / fps))}
         w.close()
         app.processEvents()
         results[codec] = r
-        print(f"\n{codec} 1280x720, {n} frames")
+        print(f"\n{codec} 1280x720, {n} frames ({video.name})")
         for k, v in r.items():
             if isinstance(v, dict):
                 print(f"  {k:22s} median {v['median_ms']:7.2f} ms   p95 {v['p95_ms']:7.2f} ms   "
@@ -122,7 +135,7 @@ def main(argv=None) -> int:
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
     worst = max(v["seek_draw_random"]["p95_ms"] for v in results.values())
-    print(f"\nworst p95 random seek+draw: {worst:.1f} ms (target ≤ 50 ms)")
+    print(f"\nworst p95 random seek+draw with the cache warm: {worst:.1f} ms (target ≤ 50 ms)")
     return 0
 
 

@@ -127,6 +127,7 @@ def project_info(project) -> dict:
             n_aligned += 1
             n_phones += len(al.phones)
     db = project.load_viseme_db()
+    first = project.load_features(recs[0].id) if recs else None
     info: dict = {
         "project": str(project.path),
         "utterances": len(recs),
@@ -135,6 +136,7 @@ def project_info(project) -> dict:
         "trivisemes": len(db) if db is not None else 0,
         "channels": list(db.channels) if db is not None else [],
         "n_channels": len(db.channels) if db is not None else 0,
+        "feature_channels": list(first.channels) if first is not None else [],
         "sources": sorted({r.source or "?" for r in recs}),
         "missing_media": [list(m) for m in project.missing_media()],
         "coverage": None,

@@ -4,10 +4,12 @@ from __future__ import annotations
 import os
 import re
 import tempfile
+from decimal import Decimal
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from praatio.utilities import errors as _perrors
 from praatio.utilities import textgrid_io as _ptg
 
 from .errors import BadInput
@@ -20,6 +22,8 @@ _EPS = 1e-6
 _LONG_COUNT = re.compile(r"^[ \t]*(intervals|points): size = (\d+)\s*$", re.M)
 _SHORT_TIER = re.compile(r'^"(IntervalTier|TextTier)"[ \t]*\n[ \t]*"(?:[^"]|"")*"[ \t]*\n'
                          r"\s*(\S+)\s*\n\s*(\S+)\s*\n\s*(\d+)[ \t]*$", re.M)
+_EXPONENT = re.compile(r"^([ \t]*(?:(?:xmin|xmax|number) ?= ?)?)(-?\d+(?:\.\d*)?[eE][-+]?\d+)(?=[ \t]*$)",
+                       re.M)                   # Praat may write 1e-05; praatio reads only decimals
 _NEGATIVE = re.compile(r"^[ \t]*(xmin|xmax|number) ?= ?(-\S+)", re.M)
 
 
@@ -94,13 +98,50 @@ def _check_header(text: str, path: str) -> str:
     if 'Object class = "TextGrid"' not in head:
         raise BadInput("a Praat text file, but not a TextGrid (no 'Object class = \"TextGrid\"')",
                        file=path)
-    return "short" if ("ooTextFile short" in text or "item [" not in text) else "long"
+    if "<absent>" in head:
+        raise BadInput("the TextGrid has no tiers", file=path)
+    if "ooTextFile short" in text:
+        return "short"
+    if re.search(r"^[ \t]*item ?\[", text, re.M):
+        return "long"
+    if re.search(r"^[ \t]*xmin ?= ", text, re.M):       # long-format header but no tier
+        raise BadInput("the file ends before its first tier", file=path,
+                       hint="the file is truncated or damaged")
+    return "short"
 
 
 def _declared_counts(text: str, fmt: str) -> list[int]:
     if fmt == "long":
         return [int(m.group(2)) for m in _LONG_COUNT.finditer(text)]
     return [int(m.group(4)) for m in _SHORT_TIER.finditer(text)]
+
+
+_HEADS = re.compile(r"^[ \t]*(item|intervals|points) ?\[(\d*)\]:?", re.M)
+_FIELDS = {"intervals": (r"^\s*xmin ?= ?-?[\d.]+\s*$", r"^\s*xmax ?= ?[\d.]+\s*$", r'^\s*text ?= ?".*"\s*$'),
+           "points": (r"^\s*number ?= ?-?[\d.]+\s*$", r'^\s*mark ?= ?".*"\s*$'),
+           "item": (r'^\s*class ?= ?"', r'^\s*name ?= ?".*"\s*$', r"^\s*xmin ?= ?-?[\d.]+\s*$",
+                    r"^\s*xmax ?= ?[\d.]+\s*$")}
+
+
+def _long_failure_place(text: str) -> str | None:
+    """Where a long-format TextGrid first lacks a field praatio needs (tier, entry, line)."""
+    heads = list(_HEADS.finditer(text))
+    tier = None
+    for i, m in enumerate(heads):
+        kind, num = m.group(1), m.group(2)
+        if kind == "item" and not num:
+            continue
+        end = heads[i + 1].start() if i + 1 < len(heads) else len(text)
+        body = text[m.end():end]
+        if kind == "item":
+            name = re.search(r'^\s*name ?= ?"(.*)"\s*$', body, re.M)
+            tier = name.group(1).replace('""', '"') if name else None
+            body = re.split(r"^[ \t]*(?:intervals|points):", body, maxsplit=1, flags=re.M)[0]
+        if not all(re.search(f, body, re.M | re.S) for f in _FIELDS[kind]):
+            line = text.count("\n", 0, m.start()) + 1
+            what = f"tier {num}" if kind == "item" else f"tier {tier!r}, {kind[:-1]} {num}"
+            return f"{what} (line {line})"
+    return None
 
 
 def _to_float(value, what: str, path: str) -> float:
@@ -120,6 +161,7 @@ def read_textgrid(path) -> Grid:
     text, enc = _decode(data, path)
     text = text.replace("\r\n", "\n").replace("\r", "\n")
     fmt = _check_header(text, path)
+    text = _EXPONENT.sub(lambda m: m.group(1) + format(Decimal(m.group(2)), "f"), text)
     if fmt == "long":
         for m in _NEGATIVE.finditer(text):
             if _to_float(m.group(2), m.group(1), path) != 0.0:
@@ -129,8 +171,11 @@ def read_textgrid(path) -> Grid:
     try:
         d = _ptg.parseTextgridStr(text, includeEmptyIntervals=True)
     except Exception as e:  # praatio raises assorted errors (ParsingError, IndexError, ValueError, ...)
-        reason = str(e) or type(e).__name__
+        reason = str(e).rstrip(".") or type(e).__name__
+        if fmt == "short" and not isinstance(e, _perrors.ParsingError):
+            reason = f"a value is missing or malformed (praatio: {reason})"
         raise BadInput(f"cannot parse the TextGrid ({fmt} format): {reason}", file=path,
+                       where=_long_failure_place(text) if fmt == "long" else None,
                        hint="the file may be truncated or edited by hand") from None
     grid = Grid(_to_float(d["xmin"], "xmin", path), _to_float(d["xmax"], "xmax", path),
                 encoding=enc, format=fmt)
@@ -152,8 +197,11 @@ def read_textgrid(path) -> Grid:
                            "found", file=path, hint="the file is truncated or damaged")
         grid.tiers.append(Tier(name, kind, entries, _to_float(t["xmin"], "tier xmin", path),
                                _to_float(t["xmax"], "tier xmax", path)))
-    if len(declared) != len(grid.tiers):
-        raise BadInput(f"the file declares {len(declared)} tiers but {len(grid.tiers)} were found",
+    m = (re.search(r"^[ \t]*size ?= ?(\d+)", text, re.M) if fmt == "long"
+         else re.search(r"<exists>\s*\n\s*(\d+)", text))
+    n_declared = int(m.group(1)) if m else len(declared)
+    if n_declared != len(grid.tiers) or len(declared) != len(grid.tiers):
+        raise BadInput(f"the file declares {n_declared} tiers but {len(grid.tiers)} were found",
                        file=path, hint="the file is truncated or damaged")
     if not grid.tiers:
         raise BadInput("the TextGrid has no tiers", file=path)

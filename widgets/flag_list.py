@@ -33,8 +33,9 @@ class FlagList(QTreeWidget):
         self.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
         self.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
         self.header().setStretchLastSection(True)
-        for c, w in enumerate((52, 56, 90)):
+        for c, w in enumerate((46, 44, 74)):
             self.setColumnWidth(c, w)
+        self.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         self._frames: list[int] = []
         self.itemClicked.connect(self._activated)
         self.itemActivated.connect(self._activated)
@@ -49,6 +50,7 @@ class FlagList(QTreeWidget):
             it.setData(0, Qt.ItemDataRole.UserRole, r.frame)
             it.setForeground(0, QColor("#ff7b86"))
             it.setToolTip(3, "\n".join(r.reasons))
+            it.setToolTip(2, ", ".join(r.markers))
             self.addTopLevelItem(it)
         self.blockSignals(False)
 

@@ -1,7 +1,13 @@
-"""An LRU cache of decoded video frames with read-ahead on sequential play (no Qt).
+"""An LRU cache of decoded video frames with read-ahead and background prefill (no Qt).
 
-The reader is anything with `.n_frames` and `.frame(i) -> np.ndarray`; it is only ever used under
-one lock, so a reader that is not thread-safe (cv2.VideoCapture) is fine.
+Seeking in a compressed video is slow (tens of ms: the decoder goes back to a key frame),
+decoding forward is fast (1–4 ms a 720p frame). So after a recording opens, a background thread
+decodes forward from the current frame into the cache (up to `max_bytes`), using its own reader
+so the GUI thread never waits for it; sequential play reads a few frames ahead. A seek that
+misses the cache decodes on the caller's reader.
+
+Readers are anything with `.n_frames` and `.frame(i) -> np.ndarray`; each is used under its own
+lock only, so a reader that is not thread-safe (cv2.VideoCapture) is fine.
 """
 from __future__ import annotations
 
@@ -19,18 +25,26 @@ class FrameSource(Protocol):
 
 
 class FrameCache:
-    """Decoded frames by index, kept up to `max_bytes`; `get(i)` after `get(i-1)` reads ahead."""
+    """Decoded frames by index, kept up to `max_bytes`; `get(i)` after `get(i-1)` reads ahead.
 
-    def __init__(self, reader: FrameSource, max_bytes: int = 256 * 2**20, read_ahead: int = 8):
+    `background_reader` (optional, a second reader of the same video, owned by the cache and
+    released on close) lets prefill and read-ahead run without blocking `get()`.
+    """
+
+    def __init__(self, reader: FrameSource, max_bytes: int = 320 * 2**20, read_ahead: int = 8,
+                 background_reader: FrameSource | None = None):
         self.reader = reader
         self.max_bytes = int(max_bytes)
         self.read_ahead = int(read_ahead)
+        self._bg = background_reader
         self._frames: OrderedDict[int, np.ndarray] = OrderedDict()
         self._bytes = 0
-        self._lock = threading.Lock()          # guards the reader
+        self._lock = threading.Lock()          # guards self.reader
+        self._bg_lock = threading.Lock() if background_reader is not None else self._lock
         self._cache_lock = threading.Lock()    # guards _frames/_bytes
         self._last = -2
         self._wanted: list[int] = []
+        self._prefill: list[int] = []
         self._wake = threading.Condition()
         self._stop = False
         self._thread: threading.Thread | None = None
@@ -48,23 +62,19 @@ class FrameCache:
                 self._frames.move_to_end(i)
             return img
 
-    def _store(self, i: int, img: np.ndarray) -> None:
+    def _store(self, i: int, img: np.ndarray, evict: bool = True) -> bool:
+        """Keep frame i; without `evict`, only if it fits (prefill never pushes frames out)."""
         with self._cache_lock:
             if i in self._frames:
-                return
+                return True
+            if not evict and self._bytes + img.nbytes > self.max_bytes:
+                return False
             self._frames[i] = img
             self._bytes += img.nbytes
             while self._bytes > self.max_bytes and len(self._frames) > 1:
                 _, old = self._frames.popitem(last=False)
                 self._bytes -= old.nbytes
-
-    def _decode(self, i: int) -> np.ndarray:
-        with self._lock:
-            img = self._lookup(i)   # the read-ahead thread may have just decoded it
-            if img is None:
-                img = self.reader.frame(i)
-                self._store(i, img)
-            return img
+            return True
 
     def get(self, i: int) -> np.ndarray:
         """Frame i (BGR); decoded now unless cached. Sequential access schedules read-ahead."""
@@ -72,7 +82,11 @@ class FrameCache:
         img = self._lookup(i)
         if img is None:
             self.misses += 1
-            img = self._decode(i)
+            with self._lock:
+                img = self._lookup(i)
+                if img is None:
+                    img = self.reader.frame(i)
+                    self._store(i, img)
         else:
             self.hits += 1
         if self.read_ahead > 0 and i == self._last + 1:
@@ -84,10 +98,29 @@ class FrameCache:
         with self._cache_lock:
             return i in self._frames
 
+    @property
+    def n_cached(self) -> int:
+        with self._cache_lock:
+            return len(self._frames)
+
     def clear(self) -> None:
         with self._cache_lock:
             self._frames.clear()
             self._bytes = 0
+
+    def start_prefill(self, around: int = 0) -> None:
+        """Decode forward from `around` to the end, then the frames before it, while they fit."""
+        n = self.n_frames
+        around = int(min(max(around, 0), max(n - 1, 0)))
+        order = list(range(around, n)) + list(range(0, around))
+        with self._wake:
+            self._prefill = [f for f in order if not self.contains(f)]
+        self._ensure_thread()
+
+    def idle(self) -> bool:
+        """True when no read-ahead or prefill work is pending."""
+        with self._wake:
+            return not self._wanted and not self._prefill
 
     def _schedule(self, frames) -> None:
         want = [f for f in frames if not self.contains(f)]
@@ -95,33 +128,49 @@ class FrameCache:
             return
         with self._wake:
             self._wanted = want
-            if self._thread is None:
-                self._thread = threading.Thread(target=self._run, name="frame-read-ahead",
+        self._ensure_thread()
+
+    def _ensure_thread(self) -> None:
+        with self._wake:
+            if self._thread is None and not self._stop:
+                self._thread = threading.Thread(target=self._run, name="frame-cache",
                                                 daemon=True)
                 self._thread.start()
             self._wake.notify()
 
     def _run(self) -> None:
+        reader = self._bg if self._bg is not None else self.reader
         while True:
             with self._wake:
-                while not self._wanted and not self._stop:
+                while not self._wanted and not self._prefill and not self._stop:
                     self._wake.wait()
                 if self._stop:
                     return
-                i = self._wanted.pop(0)
-            if not self.contains(i):
-                try:
-                    self._decode(i)
-                except Exception:  # a bad frame is reported when it is asked for, not here
-                    pass
+                prefill = not self._wanted
+                i = self._prefill.pop(0) if prefill else self._wanted.pop(0)
+            if self.contains(i):
+                continue
+            try:
+                with self._bg_lock:
+                    img = reader.frame(i)
+            except Exception:  # a bad frame is reported when it is asked for, not here
+                continue
+            if not self._store(i, img, evict=not prefill) and prefill:
+                with self._wake:
+                    self._prefill = []     # full: stop prefilling, keep what is there
 
     def close(self) -> None:
-        """Stop the read-ahead thread and drop the frames (the reader is the caller's)."""
+        """Stop the thread, drop the frames, release the background reader (not `reader`)."""
         with self._wake:
             self._stop = True
-            self._wanted = []
+            self._wanted, self._prefill = [], []
             self._wake.notify()
         if self._thread is not None:
-            self._thread.join(timeout=2.0)
+            self._thread.join(timeout=5.0)
             self._thread = None
+        if self._bg is not None:
+            release = getattr(self._bg, "release", None) or getattr(self._bg, "close", None)
+            if release is not None:
+                release()
+            self._bg = None
         self.clear()

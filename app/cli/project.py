@@ -132,7 +132,11 @@ def cmd_info(args: argparse.Namespace) -> int:
           f"{', '.join(info['sources']) or '-'})")
     print(f"phones       {info['phones']}")
     print(f"trivisemes   {info['trivisemes']}")
-    print(f"channels     {info['n_channels']}: {', '.join(info['channels']) or '(no database yet)'}")
+    if info["channels"]:
+        print(f"channels     {info['n_channels']}: {', '.join(info['channels'])}")
+    else:
+        print(f"channels     (no database yet; the feature tracks have "
+              f"{', '.join(info['feature_channels']) or 'none'})")
     if info["missing_media"]:
         print(f"missing media {len(info['missing_media'])} file(s), e.g. {info['missing_media'][0]}")
     cov = info.get("coverage")

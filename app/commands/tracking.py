@@ -115,8 +115,8 @@ class ReplaceTrack(QUndoCommand):
     """
 
     def __init__(self, project, rec_id: str, old: MarkerTrack | None, new: MarkerTrack,
-                 text: str, parent: QUndoCommand | None = None):
-        super().__init__(text, parent)
+                 text: str):
+        super().__init__(text)
         self.project, self.rec_id = project, rec_id
         self.old = None if old is None else old.copy()
         self.new = new.copy()
@@ -126,6 +126,22 @@ class ReplaceTrack(QUndoCommand):
 
     def undo(self) -> None:
         self.project.save_markers(self.rec_id, self.old)
+
+
+class Group(QUndoCommand):
+    """Several commands as one undo step (kept as Python objects, redone in order, undone back)."""
+
+    def __init__(self, text: str, commands: list[QUndoCommand]):
+        super().__init__(text)
+        self.commands = list(commands)
+
+    def redo(self) -> None:
+        for c in self.commands:
+            c.redo()
+
+    def undo(self) -> None:
+        for c in reversed(self.commands):
+            c.undo()
 
 
 def changed_frames(old: MarkerTrack, new: MarkerTrack) -> list[int]:

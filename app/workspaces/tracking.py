@@ -11,13 +11,13 @@ from PySide6.QtGui import QAction, QColor, QKeySequence
 from PySide6.QtWidgets import (QComboBox, QLabel, QListWidget, QListWidgetItem, QSplitter,
                                QToolBar, QVBoxLayout, QWidget)
 
-from app.commands.tracking import AcceptPoints, MoveMarker, ReplaceTrack
+from app.commands.tracking import AcceptPoints, Group, MoveMarker, ReplaceTrack
 from app.workspaces import tracking_jobs as tj
 from core.model import PointStatus
 from widgets.flag_list import FlagList
 from widgets.timeline import STATUS_NAMES, Timeline
 from widgets.trajectory_plot import TrajectoryPlot
-from widgets.video_view import VideoView, marker_colour
+from widgets.video_view import STATUS_COLOURS, VideoView, marker_colour
 
 NUDGE_PX = 0.5
 SHORTCUTS = [
@@ -81,6 +81,12 @@ class TrackingWorkspace(QWidget):
         rl.addWidget(self.flags, 1)
         rl.addWidget(QLabel("<b>Plot</b>"))
         rl.addWidget(self.plot_choice)
+        legend = QLabel("  ".join(
+            f"<span style='color:{STATUS_COLOURS[k]}'>■</span>&nbsp;{STATUS_NAMES[k]}"
+            for k in range(5)))
+        legend.setWordWrap(True)
+        legend.setToolTip("Point status colours (timeline, marker rings, plot dots)")
+        rl.addWidget(legend)
         top = QSplitter(Qt.Orientation.Horizontal)
         top.addWidget(self.view)
         top.addWidget(right)
@@ -454,11 +460,9 @@ class TrackingWorkspace(QWidget):
         def apply(results) -> None:
             if self.ctx.project is not project:
                 return
-            from PySide6.QtGui import QUndoCommand
-            macro = QUndoCommand(f"Track {len(results)} recording(s)")
-            for task, new in results:
-                ReplaceTrack(project, task.rec_id, task.old, new, f"Track {task.rec_id}", macro)
-            self.ctx.undo_stack.push(macro)
+            self.ctx.undo_stack.push(Group(f"Track {len(results)} recording(s)", [
+                ReplaceTrack(project, t.rec_id, t.old, new, f"Track {t.rec_id}")
+                for t, new in results]))
         self.ctx.runner.run(f"Track {len(tasks)} recording(s)",
                             lambda job: tj.track_many(tasks, job), on_done=apply,
                             on_failed=self._job_failed)

@@ -88,31 +88,25 @@ def _texts(meta: dict) -> dict[str, str]:
     return {}
 
 
-def _problem_text(p) -> str:
-    if isinstance(p, str):
-        return p
-    parts = [str(getattr(p, "file", "") or "")]
-    if getattr(p, "tier", None):
-        parts.append(f"tier {p.tier}")
-    if getattr(p, "time", None) is not None:
-        parts.append(f"{float(p.time):.3f} s")
-    return ": ".join(x for x in parts if x) + f": {p.message}"
+def _brief(p) -> str:
+    """A validation problem without its file name (the BadInput already names the file)."""
+    return (f"{p.time:.3f} s: " if p.time is not None else "") + p.message
 
 
 def read_alignment_checked(path: Path, phone_tier: str = "phones", alphabet: str = "xsampa"
                            ) -> tuple[Alignment, list[str]]:
     """Validate a TextGrid (every problem), then read it; errors raise one BadInput listing them."""
     found = validate_textgrid(path, phone_tier=phone_tier, alphabet=alphabet)
-    errors = [p for p in found if getattr(p, "severity", "error") == "error"]
-    warnings = [_problem_text(p) for p in found if getattr(p, "severity", "error") != "error"]
+    errors = [p for p in found if p.severity == "error"]
+    warnings = [str(p) for p in found if p.severity != "error"]
     if errors:
         first = errors[0]
         more = "" if len(errors) == 1 else \
-            f" (and {len(errors) - 1} more: " + "; ".join(_problem_text(p) for p in errors[1:6]) + \
+            f" (and {len(errors) - 1} more: " + "; ".join(_brief(p) for p in errors[1:6]) + \
             (" ..." if len(errors) > 6 else "") + ")"
-        where = " ".join(x for x in (f"tier {first.tier}" if getattr(first, "tier", None) else "",
-                                     f"at {float(first.time):.3f} s"
-                                     if getattr(first, "time", None) is not None else "") if x)
+        where = " ".join(x for x in (f"tier {first.tier}" if first.tier else "",
+                                     f"at {first.time:.3f} s" if first.time is not None else "")
+                         if x)
         raise BadInput(f"{first.message}{more}", file=path, where=where or None)
     return read_alignment(path, phone_tier=phone_tier, alphabet=alphabet), warnings
 

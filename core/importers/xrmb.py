@@ -7,7 +7,7 @@ import numpy as np
 
 from ..errors import BadInput
 from .channelmap import load_channel_map
-from .ema import EmaRead, ema_utterance, nan_count
+from .ema import EmaRead, ema_utterance
 from .labels import make_alignment, past_end_problems, read_lab
 from .mocha import _ascii_matrix
 

@@ -97,11 +97,7 @@ def triphone_indices(triphones: Sequence[tuple[str, str, str]],
 
 def answer_matrix(triphones: Sequence[tuple[str, str, str]], questions: Sequence[Question],
                   inventory: Inventory | None = None) -> np.ndarray:
-    """(N, Q) bool answers of every triphone to every question, vectorised over phones.
-
-    The array is Fortran-ordered (each question's column is contiguous), which suits trees that
-    scan question by question; use np.ascontiguousarray for row-major work.
-    """
+    """(N, Q) bool answers of every triphone to every question, vectorised over phones (C order)."""
     inv = inventory or Inventory.default()
     questions = list(questions)
     idx = triphone_indices(triphones, inv)
@@ -112,7 +108,7 @@ def answer_matrix(triphones: Sequence[tuple[str, str, str]], questions: Sequence
         cols = np.flatnonzero(pos == k)
         if cols.size:
             out[cols] = np.take(table[:, cols].T, idx[:, k], axis=1)
-    return out.T
+    return np.ascontiguousarray(out.T)       # row gathers (A[members]) are what trees do most
 
 
 @lru_cache(maxsize=1)

@@ -61,6 +61,7 @@ class Detections:
     marker_like: np.ndarray         # (N,) bool
     boxes: np.ndarray               # (N, 4) x0, y0, x1, y1
     roi: Box = (0, 0, 0, 0)
+    shift: np.ndarray | None = None  # (N,) centroid shift between two window sizes (see centroids)
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
@@ -68,7 +69,8 @@ class Detections:
     def select(self, keep: np.ndarray) -> "Detections":
         """The rows where `keep` is true (a bool mask or indices)."""
         return Detections(self.xy[keep], self.area[keep], self.contrast[keep],
-                          self.roundness[keep], self.marker_like[keep], self.boxes[keep], self.roi)
+                          self.roundness[keep], self.marker_like[keep], self.boxes[keep], self.roi,
+                          None if self.shift is None else self.shift[keep])
 
     def markers(self) -> "Detections":
         """Only the marker-like candidates."""
@@ -136,11 +138,12 @@ def detect_gray(gray: np.ndarray, origin: tuple[int, int],
     roundness = fill / (np.pi / 4)
     shape_ok = size_ok & (aspect <= params.max_aspect) & (fill >= params.min_fill)
     contrast = np.zeros(len(area))
+    shift = np.zeros(len(area))
     k = np.flatnonzero(shape_ok)
     if len(k):
         win = 4 if params.unknown_size else params.window
-        cx, cy, height, ok = refine(gray, xy[k, 0], xy[k, 1], win)
-        xy[k, 0], xy[k, 1], contrast[k] = cx, cy, height
+        cx, cy, height, ok, sh = refine(gray, xy[k, 0], xy[k, 1], win)
+        xy[k, 0], xy[k, 1], contrast[k], shift[k] = cx, cy, height, sh
         shape_ok[k] = ok
     marker_like = shape_ok & (contrast >= params.min_contrast)
     _dedupe(xy, area, marker_like, r)
@@ -148,12 +151,12 @@ def detect_gray(gray: np.ndarray, origin: tuple[int, int],
     xy[:, 1] += oy
     boxes[:, [0, 2]] += ox
     boxes[:, [1, 3]] += oy
-    return Detections(xy, area, contrast, roundness, marker_like, boxes, roi)
+    return Detections(xy, area, contrast, roundness, marker_like, boxes, roi, shift)
 
 
 def _empty(roi: Box) -> Detections:
     return Detections(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0),
-                      np.zeros(0, bool), np.zeros((0, 4), int), roi)
+                      np.zeros(0, bool), np.zeros((0, 4), int), roi, np.zeros(0))
 
 
 def _dedupe(xy: np.ndarray, area: np.ndarray, marker_like: np.ndarray, r: float) -> None:
@@ -180,6 +183,7 @@ class _Grid:
     disc: np.ndarray        # (W*W,) float32 1 inside the round window, else 0
     cy: np.ndarray          # (W*W,) float32 row offsets of the core
     cx: np.ndarray          # (W*W,) float32 column offsets of the core
+    inner: np.ndarray       # (W*W, 3) float32 [1, x, y] inside a disc one pixel smaller
 
 
 _GRIDS: dict[int, _Grid] = {}
@@ -194,9 +198,12 @@ def _grid(win: int) -> _Grid:
         yy, xx = yy.ravel(), xx.ravel()
         ring = np.flatnonzero((np.abs(yy) == R) | (np.abs(xx) == R))
         core = np.flatnonzero((np.abs(yy) <= win) & (np.abs(xx) <= win))
-        disc = ((yy[core] ** 2 + xx[core] ** 2) <= (win + 0.5) ** 2).astype(np.float32)
+        r2 = yy[core] ** 2 + xx[core] ** 2
+        disc = (r2 <= (win + 0.5) ** 2).astype(np.float32)
+        small = (r2 <= (win - 0.5) ** 2).astype(np.float32)
+        inner = np.stack([small, small * xx[core], small * yy[core]], axis=1).astype(np.float32)
         g = _GRIDS[win] = _Grid(R, yy, xx, ring, core, disc, yy[core].astype(np.float32),
-                                xx[core].astype(np.float32))
+                                xx[core].astype(np.float32), inner)
     return g
 
 
@@ -218,14 +225,16 @@ def _patches(gray: np.ndarray, x: np.ndarray, y: np.ndarray, g: _Grid
     return flat[idx], xi, yi, ok
 
 
-def centroids(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def centroids(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int, with_shift: bool = False
+              ) -> tuple[np.ndarray, ...]:
     """Half-height intensity-weighted centroids around many points at once.
 
     For each point the surround is the median of a one-pixel ring two pixels outside the
     window; weights are grey minus (surround + half the peak height), clipped at zero, over a
     round window of radius win + 0.5. Returns (x, y, contrast, ok); windows that leave the
-    image (or too faint blobs) are not ok.
+    image (or too faint blobs) are not ok. With `with_shift`, also the distance between this
+    centroid and the one over a disc one pixel smaller: a bright neighbour (teeth, a highlight)
+    reaching into the window pulls the two apart.
     """
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
@@ -233,7 +242,8 @@ def centroids(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
     g = _grid(win)
     gh, gw = gray.shape
     if n == 0 or gw < 2 * g.R + 1 or gh < 2 * g.R + 1:
-        return x.copy(), y.copy(), np.zeros(n), np.zeros(n, bool)
+        out = (x.copy(), y.copy(), np.zeros(n), np.zeros(n, bool))
+        return out + (np.zeros(n),) if with_shift else out
     finite = np.isfinite(x) & np.isfinite(y)
     if not finite.all():
         x = np.where(finite, x, 0.0)
@@ -250,7 +260,15 @@ def centroids(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
     s = wts.sum(axis=1)
     good = ok & finite & (height > 1.0) & (s > 0)
     s[s <= 0] = 1.0
-    return (xi + (wts @ g.cx) / s, yi + (wts @ g.cy) / s, height.astype(np.float64), good)
+    cx = (wts @ g.cx) / s
+    cy = (wts @ g.cy) / s
+    out = (xi + cx, yi + cy, height.astype(np.float64), good)
+    if not with_shift:
+        return out
+    m = wts @ g.inner
+    m0 = np.where(m[:, 0] > 0, m[:, 0], 1.0)
+    shift = np.hypot(m[:, 1] / m0 - cx, m[:, 2] / m0 - cy)
+    return out + (np.where(m[:, 0] > 0, shift, 0.0),)
 
 
 def centroid_window(gray: np.ndarray, x: float, y: float, win: int
@@ -263,16 +281,17 @@ def centroid_window(gray: np.ndarray, x: float, y: float, win: int
 
 
 def refine(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """centroids(), repeated once for the points whose nearest pixel moved."""
-    cx, cy, h, ok = centroids(gray, x, y, win)
-    again = ok & ((np.floor(cx + 0.5) != np.floor(x + 0.5)) | (np.floor(cy + 0.5) != np.floor(y + 0.5)))
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """centroids() with shift, repeated once for the points whose nearest pixel moved."""
+    cx, cy, h, ok, sh = centroids(gray, x, y, win, True)
+    again = ok & ((np.floor(cx + 0.5) != np.floor(x + 0.5))
+                  | (np.floor(cy + 0.5) != np.floor(y + 0.5)))
     if again.any():
         k = np.flatnonzero(again)
-        cx2, cy2, h2, ok2 = centroids(gray, cx[k], cy[k], win)
-        cx[k], cy[k], h[k] = cx2, cy2, h2
+        cx2, cy2, h2, ok2, sh2 = centroids(gray, cx[k], cy[k], win, True)
+        cx[k], cy[k], h[k], sh[k] = cx2, cy2, h2, sh2
         ok[k] = ok2
-    return cx, cy, h, ok
+    return cx, cy, h, ok, sh
 
 
 def blob_shape(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int

@@ -177,10 +177,15 @@ def snap_init(xy: np.ndarray, det: Detections, frame: np.ndarray, win: int,
 
 
 class KalmanCV:
-    """Constant-velocity Kalman filters for M points at once (x and y share one covariance)."""
+    """Constant-velocity Kalman filters for M points at once (x and y share one covariance).
+
+    `damping` < 1 makes the velocity decay between frames (F = [[1, d], [0, d]]): speech motion at
+    video rates reverses often, and a damped prediction overshoots less.
+    """
 
     def __init__(self, xy: np.ndarray, accel_sigma: float = 3.0, meas_sigma: float = 0.25,
-                 init_vel_sigma: float = 3.0) -> None:
+                 init_vel_sigma: float = 3.0, damping: float = 0.5) -> None:
+        self.d = float(damping)
         m = len(xy)
         self.pos = np.array(xy, dtype=np.float64)
         self.vel = np.zeros((m, 2))
@@ -193,12 +198,16 @@ class KalmanCV:
 
     def predict(self) -> np.ndarray:
         """Advance one frame; returns the predicted positions (M, 2)."""
-        self.pos = self.pos + self.vel
+        d = self.d
+        self.pos = self.pos + d * self.vel
+        self.vel = d * self.vel
         P = self.P
-        p00 = P[:, 0, 0] + 2 * P[:, 0, 1] + P[:, 1, 1]
-        p01 = P[:, 0, 1] + P[:, 1, 1]
+        p00 = P[:, 0, 0] + 2 * d * P[:, 0, 1] + d * d * P[:, 1, 1]
+        p01 = d * P[:, 0, 1] + d * d * P[:, 1, 1]
+        p11 = d * d * P[:, 1, 1]
         P[:, 0, 0] = p00
         P[:, 0, 1] = P[:, 1, 0] = p01
+        P[:, 1, 1] = p11
         P += self.Q
         return self.pos
 

@@ -23,6 +23,7 @@ def test_retrack_forward_keeps_the_correction(tracking, qtbot, project_path):
     fix = tuple(truth.xy[f0, m] + [1.0, -1.0])
     ws._drag_finished(m, *fix)                     # the user's correction at frame 10
     assert s.track.status[f0, m] == PointStatus.CORRECTED
+    assert ws.act_retrack.isEnabled(), s.media_error
     with qtbot.waitSignal(ctx.runner.sigFinished, timeout=60000) as b:
         qtbot.keyClick(ws.view, Qt.Key.Key_R)
     assert b.args[0].kind == "done", b.args[0].trace

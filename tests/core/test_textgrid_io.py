@@ -295,6 +295,8 @@ def test_ipa_in_utf16(tmp_path):
     (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\x00\x00\x01\x00" * 4, "this is a binary file, not a TextGrid"),
     (b"hello world\n", "not a Praat TextGrid: the first line is 'hello world'"),
     (b'File type = "ooTextFile"\nObject class = "Pitch 1"\n', "a Praat text file, but not a TextGrid"),
+    (b'File type = "ooTextFile"\nObject class = "TextGrid"\n\nxmin = 0 \nxmax = 1 \ntiers? <absent> \n',
+     "the TextGrid has no tiers"),
 ])
 def test_broken_files(tmp_path, content, message):
     path = tmp_path / "broken.TextGrid"
@@ -313,6 +315,13 @@ def test_truncated_files(vtl_dir, tmp_path):
     with pytest.raises(BadInput) as e:
         read_alignment(cut)
     assert e.value.file == str(cut) and "truncated" in str(e.value)
+    assert e.value.where == "tier 'phones', interval 13 (line 63)"
+    cut.write_text(text[:120], encoding="utf-8")                     # right after "item []:"
+    with pytest.raises(BadInput, match="the file declares 2 tiers but 0 were found"):
+        read_alignment(cut)
+    cut.write_text(text[:90], encoding="utf-8")                      # inside the header
+    with pytest.raises(BadInput, match="the file ends before its first tier"):
+        read_alignment(cut)
     at = text.index("        intervals [15]:")
     cut.write_text(text[:at], encoding="utf-8")                      # cleanly after interval 14
     with pytest.raises(BadInput) as e:
@@ -320,6 +329,18 @@ def test_truncated_files(vtl_dir, tmp_path):
     assert e.value.message == "tier 'phones' declares 29 intervals but 14 were found"
     with pytest.raises(BadInput, match="cannot read the file"):
         read_alignment(tmp_path / "missing.TextGrid")
+
+
+def test_exponent_times(tmp_path):
+    long_ = tmp_path / "e.TextGrid"
+    long_.write_text(long_textgrid([("phones", [(0, "1e-05", "sil"), ("1e-05", 1.0, "p"),
+                                                (1.0, 2.0, "sil")])]))
+    al = read_alignment(long_)
+    assert al.phones[1].start == 1e-05 and labels(al) == "sil p sil"
+    short = tmp_path / "s.TextGrid"
+    short.write_text('File type = "ooTextFile"\nObject class = "TextGrid"\n\n0\n2\n<exists>\n1\n'
+                     '"IntervalTier"\n"phones"\n0\n2\n2\n0\n2.5E-3\n""\n2.5E-3\n2\n"m"\n')
+    assert [(p.start, p.label) for p in read_alignment(short).phones] == [(0.0, "sil"), (0.0025, "m")]
 
 
 def test_negative_time_in_long_format(tmp_path):

@@ -1,0 +1,135 @@
+"""Quality control of a track: per-point flags with reasons, confidences, and the alignment check.
+
+Reasons are short stable strings (the GUI and the CLI summary key on them):
+`missing`, `extra_detection`, `jump`, `geometry`, `low_contrast`, `distractor`, `occlusion`,
+`bilabial_open` (a frame-level flag, marker index -1).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.model import Alignment, MarkerTrack, PointStatus
+
+from .identify import BOTTOM, CHIN, LEFT, NOSE, RIGHT, TOP
+
+REASONS: tuple[str, ...] = ("missing", "extra_detection", "jump", "geometry", "low_contrast",
+                            "distractor", "occlusion", "bilabial_open")
+BILABIALS = frozenset({"p", "b", "m"})
+
+
+@dataclass(frozen=True)
+class QCParams:
+    """Thresholds of the quality checks (order slack is a fraction of the mouth width)."""
+
+    jump_frac: float = 0.2           # px/frame limit as a fraction of the face scale (nose-chin)
+    width_range: tuple[float, float] = (0.5, 1.7)   # mouth width / the first frames' width
+    order_margin_frac: float = 0.05  # slack for the corner and vertical order checks
+    low_contrast: float = 0.5        # contrast below this fraction of the marker's own
+    occlusion_area: float = 0.6      # blob area below this fraction of the marker's own
+    distractor_gap: float = 1.5      # px between a bright blob's box and the centroid window
+    distractor_shift: float = 0.3    # px the centroid moves between two window sizes
+    bilabial_open: float = 0.35      # lip gap above this fraction of the utterance's range
+
+
+def geometry_problems(xy: np.ndarray, ref_width: float, p: QCParams) -> list[int]:
+    """Markers of one frame (6, 2) involved in a layout violation (corner/vertical order, width)."""
+    bad: set[int] = set()
+    if not np.isfinite(ref_width) or ref_width <= 0:
+        return []
+    tol = p.order_margin_frac * ref_width
+    x, y = xy[:, 0], xy[:, 1]
+
+    def check(cond: bool, *who: int) -> None:
+        if not cond:
+            bad.update(who)
+
+    with np.errstate(invalid="ignore"):
+        for a, b in ((NOSE, TOP), (TOP, BOTTOM), (BOTTOM, CHIN)):
+            if np.isfinite(y[a]) and np.isfinite(y[b]):
+                check(y[a] < y[b] + (tol if (a, b) == (TOP, BOTTOM) else 0.0), a, b)
+        for mid in (TOP, BOTTOM):
+            if np.isfinite(x[LEFT]) and np.isfinite(x[mid]):
+                check(x[LEFT] < x[mid] - tol, LEFT, mid)
+            if np.isfinite(x[RIGHT]) and np.isfinite(x[mid]):
+                check(x[RIGHT] > x[mid] + tol, RIGHT, mid)
+        if np.isfinite(x[LEFT]) and np.isfinite(x[RIGHT]):
+            w = float(np.hypot(*(xy[RIGHT] - xy[LEFT])))
+            lo, hi = p.width_range
+            check(lo * ref_width <= w <= hi * ref_width, LEFT, RIGHT)
+    return sorted(bad)
+
+
+def near_boxes(xy: np.ndarray, boxes: np.ndarray, reach: float) -> np.ndarray:
+    """(M,) True where a box (N, 4) comes within `reach` px of a point (M, 2)."""
+    if len(boxes) == 0 or len(xy) == 0:
+        return np.zeros(len(xy), bool)
+    dx = np.maximum(np.maximum(boxes[None, :, 0] - xy[:, None, 0],
+                               xy[:, None, 0] - (boxes[None, :, 2] - 1)), 0.0)
+    dy = np.maximum(np.maximum(boxes[None, :, 1] - xy[:, None, 1],
+                               xy[:, None, 1] - (boxes[None, :, 3] - 1)), 0.0)
+    with np.errstate(invalid="ignore"):
+        return ((dx * dx + dy * dy) <= reach * reach).any(axis=1)
+
+
+def bilabial_flags(track: MarkerTrack, alignment: Alignment, p: QCParams = QCParams()
+                   ) -> dict[tuple[int, int], list[str]]:
+    """Frame flags for p/b/m phones during which the lips do not close.
+
+    The lip gap (bottom_y - top_y) is compared with the utterance's own range (5th to 95th
+    percentile): a closure whose smallest gap stays above `bilabial_open` of that range is open.
+    """
+    out: dict[tuple[int, int], list[str]] = {}
+    try:
+        t, b = track.marker_index("top"), track.marker_index("bottom")
+    except ValueError:
+        return out
+    usable = np.isin(track.status[:, [t, b]], (PointStatus.AUTO, PointStatus.CORRECTED,
+                                                PointStatus.FLAGGED)).all(axis=1)
+    gap = track.xy[:, b, 1] - track.xy[:, t, 1]
+    good = usable & np.isfinite(gap)
+    if good.sum() < 5:
+        return out
+    lo, hi = np.percentile(gap[good], [5, 95])
+    if hi - lo < 1e-6:
+        return out
+    times = track.times
+    for ph in alignment.phones:
+        if ph.label not in BILABIALS:
+            continue
+        frames = np.flatnonzero((times >= ph.start) & (times < ph.end))
+        frames = frames[good[frames]]
+        if len(frames) == 0:
+            continue
+        if (gap[frames].min() - lo) > p.bilabial_open * (hi - lo):
+            for f in frames:
+                out[(int(f), -1)] = ["bilabial_open"]
+    return out
+
+
+def add_flags(track: MarkerTrack, flags: dict[tuple[int, int], list[str]]) -> None:
+    """Merge reasons into track.flags (in place), keeping each reason once."""
+    for key, reasons in flags.items():
+        have = track.flags.setdefault(key, [])
+        for r in reasons:
+            if r not in have:
+                have.append(r)
+
+
+def flagged_frames(track: MarkerTrack) -> np.ndarray:
+    """(F,) True for frames with any flag (a point's or the whole frame's)."""
+    out = np.zeros(track.n_frames, bool)
+    for (f, _m), reasons in track.flags.items():
+        if reasons and 0 <= f < track.n_frames:
+            out[f] = True
+    return out
+
+
+def count_reasons(track: MarkerTrack) -> dict[str, int]:
+    """Number of flagged points (or frames, for frame flags) per reason."""
+    counts = {r: 0 for r in REASONS}
+    for reasons in track.flags.values():
+        for r in reasons:
+            counts[r] = counts.get(r, 0) + 1
+    return {k: v for k, v in counts.items() if v}
