@@ -1,15 +1,40 @@
 """Align every recording of a project that has a transcript and audio but no alignment."""
 from __future__ import annotations
 
-from .alignment import align_audio, check_audio_covers_video
+from .alignment import SAMPLE_RATE, AlignOptions, AlignReport, align_samples, \
+    check_audio_covers_video, load_audio_16k
 from .errors import BadInput
 from .jobs import Job
+from .model import Alignment
 
 
 def pending_recordings(project) -> list:
     """Recordings with a transcript and audio but no stored alignment."""
     return [r for r in project.recordings()
             if r.transcript.strip() and r.audio and project.load_alignment(r.id) is None]
+
+
+def align_recording(project, rec_id: str, pronunciations: dict[str, str] | None = None,
+                    job: Job | None = None, options: AlignOptions | None = None
+                    ) -> tuple[Alignment, AlignReport]:
+    """Align one recording's audio to its transcript (nothing is stored).
+
+    BadInput when the audio is missing, unreadable, empty or much shorter than the video, or the
+    transcript is empty or has words outside the dictionary.
+    """
+    rec = project.recording(rec_id)
+    if not rec.transcript.strip():
+        raise BadInput("the recording has no transcript", where=f"recording {rec_id!r}",
+                       hint="type the words spoken, or import a TextGrid instead")
+    path = project.media_path(rec_id, "audio")
+    if path is None or not path.exists():
+        raise BadInput("audio file is missing", file=str(path or rec.audio or rec_id),
+                       hint="relink the media (File ▸ Relink missing media)")
+    samples = load_audio_16k(path)
+    if rec.n_frames and rec.fps:
+        check_audio_covers_video(len(samples) / SAMPLE_RATE, rec.n_frames / rec.fps, str(path))
+    return align_samples(samples, rec.transcript, pronunciations, source=str(path), job=job,
+                         options=options)
 
 
 def align_project(project, pronunciations: dict[str, str] | None = None,
@@ -22,12 +47,7 @@ def align_project(project, pronunciations: dict[str, str] | None = None,
     for k, rec in enumerate(todo):
         job.step(k, len(todo), f"aligning {rec.id}")
         try:
-            path = project.media_path(rec.id, "audio")
-            if path is None or not path.exists():
-                raise BadInput("audio file is missing", file=str(path or rec.audio))
-            alignment, report = align_audio(path, rec.transcript, pronunciations)
-            if rec.n_frames and rec.fps:
-                check_audio_covers_video(report.audio_duration, rec.n_frames / rec.fps, str(path))
+            alignment, _report = align_recording(project, rec.id, pronunciations)
         except BadInput as exc:
             failed[rec.id] = str(exc)
             continue

@@ -212,6 +212,35 @@ def synthesise_any(predictor, phones: Sequence[Interval], rate: float = 25.0, be
     return synthesise(predictor, list(phones), rate=rate, beta=beta, times=times)
 
 
+def score_utterance(predictor, u: Utterance, beta: float = 0.5, step: float = GRID_STEP
+                    ) -> dict[str, np.ndarray] | None:
+    """Scores per channel of one utterance ({metric: (C,)}), or None without phones/features."""
+    al, feat = u.alignment, u.features
+    if al is None or feat is None or not al.phones:
+        return None
+    chans = tuple(predictor.channels)
+    missing = [c for c in chans if c not in feat.channels]
+    if missing:
+        raise BadInput(f"features lack channel(s) {missing} that the model predicts",
+                       file=u.recording.id, hint=f"model channels: {list(chans)}")
+    g = grid_times(al.phones[0].start, al.phones[-1].end, step)
+    synth = synthesise_any(predictor, al.phones, beta=beta, times=g)
+    return score_tracks(synth, feat, start=float(g[0]), end=float(g[-1]), step=step)
+
+
+def collect(channels: Sequence[str], scored: Sequence[tuple[str, dict | None]], beta: float,
+            step: float = GRID_STEP, label: str = "") -> EvaluationResult:
+    """An EvaluationResult from (utterance id, score_utterance result) pairs (None = skipped)."""
+    ids = [uid for uid, sc in scored if sc is not None]
+    skipped = [uid for uid, sc in scored if sc is None]
+    scores = {}
+    for m in METRICS + ("n",):
+        rows = [sc[m] for _, sc in scored if sc is not None]
+        scores[m] = np.stack(rows) if rows else np.zeros((0, len(channels)))
+    return EvaluationResult(tuple(channels), ids, scores, beta=beta, step=step, skipped=skipped,
+                            label=label)
+
+
 def evaluate(predictor, utterances: Iterable[Utterance], beta: float = 0.5,
              step: float = GRID_STEP, label: str = "", job: Job | None = None) -> EvaluationResult:
     """Synthesise every utterance from its phones and score it against its measured track.
@@ -221,30 +250,12 @@ def evaluate(predictor, utterances: Iterable[Utterance], beta: float = 0.5,
     """
     utts = list(utterances)
     job = job or Job()
-    chans = tuple(predictor.channels)
-    ids: list[str] = []
-    skipped: list[str] = []
-    rows: dict[str, list[np.ndarray]] = {m: [] for m in METRICS + ("n",)}
+    scored = []
     for k, u in enumerate(utts):
         job.step(k, len(utts), f"evaluating {u.recording.id}")
-        al, feat = u.alignment, u.features
-        if al is None or feat is None or not al.phones:
-            skipped.append(u.recording.id)
-            continue
-        missing = [c for c in chans if c not in feat.channels]
-        if missing:
-            raise BadInput(f"features lack channel(s) {missing} that the model predicts",
-                           file=u.recording.id, hint=f"model channels: {list(chans)}")
-        g = grid_times(al.phones[0].start, al.phones[-1].end, step)
-        synth = synthesise_any(predictor, al.phones, beta=beta, times=g)
-        sc = score_tracks(synth, feat, start=float(g[0]), end=float(g[-1]), step=step)
-        for m in rows:
-            rows[m].append(sc[m])
-        ids.append(u.recording.id)
+        scored.append((u.recording.id, score_utterance(predictor, u, beta, step)))
     job.step(len(utts), len(utts), "evaluated")
-    scores = {m: (np.stack(v) if v else np.zeros((0, len(chans)))) for m, v in rows.items()}
-    return EvaluationResult(chans, ids, scores, beta=beta, step=step, skipped=skipped,
-                            label=label)
+    return collect(tuple(predictor.channels), scored, beta, step, label)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -61,37 +61,53 @@ class HelpOverlay(QWidget):
         key_font.setPointSizeF(10.5)
         key_font.setBold(True)
         text_font.setPointSizeF(10.5)
-        n_rows = sum(len(r) + 2 for _, r in self._sections)
-        lh = 24
-        w, h = 520, n_rows * lh + 60
+        lh, col_w = 24, 520
+        heights = [(len(r) + 1.6) * lh for _, r in self._sections]
+        one_col = sum(heights) + 70
+        cols = 2 if one_col > self.height() - 20 and len(self._sections) > 1 else 1
+        # sections go into the first column until it holds about half of them
+        split = len(self._sections)
+        if cols == 2:
+            acc, half = 0.0, sum(heights) / 2
+            for k, h in enumerate(heights):
+                if acc + h / 2 > half and k > 0:
+                    split = k
+                    break
+                acc += h
+        groups = [self._sections[:split], self._sections[split:]] if cols == 2 else [self._sections]
+        h = max(sum((len(r) + 1.6) * lh for _, r in g) for g in groups) + 70
+        w = col_w * cols
         box = QRectF((self.width() - w) / 2, max(10, (self.height() - h) / 2), w, h)
         p.setPen(QColor("#3a3f4b"))
         p.setBrush(QColor("#1d2026"))
         p.drawRoundedRect(box, 8, 8)
-        y = box.top() + 34
         p.setFont(title_font)
         p.setPen(QColor("#ffffff"))
         p.drawText(QRectF(box.left(), box.top() + 8, w, 28), Qt.AlignmentFlag.AlignCenter,
                    "Keyboard shortcuts")
-        for title, rows in self._sections:
-            y += lh * 0.6
-            p.setFont(key_font)
-            p.setPen(QColor("#8ab4f8"))
-            p.drawText(QRectF(box.left() + 24, y, w - 48, lh), Qt.AlignmentFlag.AlignVCenter, title)
-            y += lh
-            for key, action in rows:
-                kr = QRectF(box.left() + 24, y + 2, 170, lh - 4)
-                p.setPen(Qt.PenStyle.NoPen)
-                p.setBrush(QColor("#2c313a"))
-                p.drawRoundedRect(kr, 4, 4)
+        for c, group in enumerate(groups):
+            left = box.left() + c * col_w
+            y = box.top() + 34
+            for title, rows in group:
+                y += lh * 0.6
                 p.setFont(key_font)
-                p.setPen(QColor("#ffd166"))
-                p.drawText(kr, Qt.AlignmentFlag.AlignCenter, key)
-                p.setFont(text_font)
-                p.setPen(QColor("#e8eaed"))
-                p.drawText(QRectF(box.left() + 210, y, w - 230, lh),
-                           Qt.AlignmentFlag.AlignVCenter, action)
+                p.setPen(QColor("#8ab4f8"))
+                p.drawText(QRectF(left + 24, y, col_w - 48, lh), Qt.AlignmentFlag.AlignVCenter,
+                           title)
                 y += lh
+                for key, action in rows:
+                    kr = QRectF(left + 24, y + 2, 170, lh - 4)
+                    p.setPen(Qt.PenStyle.NoPen)
+                    p.setBrush(QColor("#2c313a"))
+                    p.drawRoundedRect(kr, 4, 4)
+                    p.setFont(key_font)
+                    p.setPen(QColor("#ffd166"))
+                    p.drawText(kr, Qt.AlignmentFlag.AlignCenter, key)
+                    p.setFont(text_font)
+                    p.setPen(QColor("#e8eaed"))
+                    p.drawText(QRectF(left + 210, y, col_w - 230, lh),
+                               Qt.AlignmentFlag.AlignVCenter, action)
+                    y += lh
         p.setFont(text_font)
         p.setPen(QColor("#8a8f98"))
         p.drawText(QRectF(box.left(), box.bottom() - 26, w, 20), Qt.AlignmentFlag.AlignCenter,

@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "app.cli.track",      # track
     "app.cli.align",      # align
     "app.cli.gui",        # gui
+    "app.cli.export",     # export, export-map (shape-key animation for Blender)
 )
 
 

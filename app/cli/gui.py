@@ -39,6 +39,22 @@ def run(args) -> int:
     prompts = _HeadlessPrompts() if args.screenshot is not None else Prompts()
     ctx = AppContext(prompts=prompts)
     window = MainWindow(ctx)
+    try:
+        _set_up(window, ctx, args)
+    except BaseException:
+        window.close()
+        ctx.close_project()  # stops the frame cache's thread and closes the project file
+        app.processEvents()
+        raise
+    if args.screenshot is None:
+        window.show()
+        return int(app.exec())
+    return _screenshot(app, window, args.screenshot)
+
+
+def _set_up(window, ctx, args) -> None:
+    """Open the project, workspace, recording, marker and frame the arguments ask for."""
+    from core.errors import BadInput
     if args.screenshot is not None:
         w, _, h = args.size.partition("x")
         window.resize(int(w), int(h))
@@ -59,10 +75,6 @@ def run(args) -> int:
         ctx.session.select_marker(args.marker - 1)
     if args.frame is not None:
         ws.set_frame(args.frame)
-    if args.screenshot is None:
-        window.show()
-        return int(app.exec())
-    return _screenshot(app, window, args.screenshot)
 
 
 def _screenshot(app, window, out: Path) -> int:

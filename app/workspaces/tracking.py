@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import numpy as np
 from PySide6.QtCore import Qt, QTimer
-from PySide6.QtGui import QAction, QColor, QKeySequence
+from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import (QComboBox, QLabel, QListWidget, QListWidgetItem, QSplitter,
                                QToolBar, QVBoxLayout, QWidget)
 
-from app.commands.tracking import AcceptPoints, Group, MoveMarker, ReplaceTrack
+from app.commands.tracking import (AcceptPoints, Group, MoveMarker, ReplaceTrack,
+                                   changed_frames)
 from app.workspaces import tracking_jobs as tj
-from core.model import PointStatus
 from widgets.flag_list import FlagList
 from widgets.timeline import STATUS_NAMES, Timeline
 from widgets.trajectory_plot import TrajectoryPlot
@@ -25,7 +25,7 @@ SHORTCUTS = [
     ("Shift+← / Shift+→", "10 frames back / forward"), ("N / P", "next / previous flagged frame"),
     ("1 – 6", "select a marker"), ("Alt+arrows", "nudge the marker 0.5 px"),
     ("R", "re-track forward from this frame"), ("I", "interpolate the gap"),
-    ("A", "accept the flagged frame"), ("Ctrl+Z / Ctrl+Shift+Z", "undo / redo"),
+    ("A", "accept the flagged frame"),
     ("Ctrl+click", "put the selected marker there"), ("wheel / drag", "zoom / pan the video"), ("F / Z", "whole frame / zoom to markers"),
 ]
 
@@ -40,6 +40,7 @@ class TrackingWorkspace(QWidget):
         self.ctx = ctx
         self.session = ctx.session
         self.plot_mode = "marker"
+        self._fit_pending = False      # zoom to the markers once the new recording's track shows
         self._build_widgets()
         self._build_actions()
         self.play_timer = QTimer(self)
@@ -52,6 +53,7 @@ class TrackingWorkspace(QWidget):
         s.sigStagedChanged.connect(self._draw_markers)
         ctx.runner.sigBusyChanged.connect(self._update_enabled)
         ctx.sigProjectChanged.connect(self._update_enabled)
+        ctx.sigProjectChanged.connect(self._draw)
         self._on_recording(s.rec_id)
 
     # ---- layout -------------------------------------------------------------------------------
@@ -205,6 +207,7 @@ class TrackingWorkspace(QWidget):
         self.view.fit()
         self._fit_pending = True
         self.plot.set_fps(s.fps)
+        self._draw()
         self._update_enabled()
 
     def _on_track(self, frames) -> None:
@@ -278,11 +281,17 @@ class TrackingWorkspace(QWidget):
         else:
             rec = s.recording
             size = tuple(rec.frame_size) if rec is not None and rec.frame_size else None
-            msg = s.media_error or ("" if rec else "Open a recording from the list")
+            if rec is not None:
+                msg = s.media_error
+            elif self.ctx.project is None:
+                msg = ("Open a project (File ▸ Open, Ctrl+O)\n"
+                       "or import a corpus folder (File ▸ Import, Ctrl+I)")
+            else:
+                msg = "Pick a recording from the list"
             self.view.set_image(None, size=size, placeholder=msg)
         self._draw_markers()
         self._draw_hud()
-        if getattr(self, "_fit_pending", False) and s.track is not None:
+        if self._fit_pending and s.track is not None:
             self._fit_pending = False
             self.view.fit_markers()
 
@@ -438,8 +447,13 @@ class TrackingWorkspace(QWidget):
         rec_id, old, project = s.rec_id, s.track.copy(), self.ctx.project
 
         def apply(new) -> None:
-            if self.ctx.project is project:
-                self.ctx.undo_stack.push(ReplaceTrack(project, rec_id, old, new, label))
+            if self.ctx.project is not project:
+                return
+            now = project.load_markers(rec_id)
+            if now is None or changed_frames(old, now):   # e.g. an undo while it ran
+                self.ctx.status(f"{label}: the track changed meanwhile; result not applied")
+                return
+            self.ctx.undo_stack.push(ReplaceTrack(project, rec_id, old, new, label))
         self.ctx.runner.run(label, lambda job: tj.retrack_from(video, old, frame, "forward", job),
                             on_done=apply, on_failed=self._job_failed)
 
@@ -460,9 +474,13 @@ class TrackingWorkspace(QWidget):
         def apply(results) -> None:
             if self.ctx.project is not project:
                 return
-            self.ctx.undo_stack.push(Group(f"Track {len(results)} recording(s)", [
-                ReplaceTrack(project, t.rec_id, t.old, new, f"Track {t.rec_id}")
-                for t, new in results]))
+            # a recording tracked meanwhile (another window, an undo) keeps what it has
+            results = [(t, new) for t, new in results
+                       if not tj.is_tracked(project.load_markers(t.rec_id))]
+            if results:
+                self.ctx.undo_stack.push(Group(f"Track {len(results)} recording(s)", [
+                    ReplaceTrack(project, t.rec_id, t.old, new, f"Track {t.rec_id}")
+                    for t, new in results]))
         self.ctx.runner.run(f"Track {len(tasks)} recording(s)",
                             lambda job: tj.track_many(tasks, job), on_done=apply,
                             on_failed=self._job_failed)

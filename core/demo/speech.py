@@ -7,11 +7,13 @@ no audio is written.
 """
 from __future__ import annotations
 
+import base64
 import ctypes
 import ctypes.util
 import difflib
 import json
-import threading
+import subprocess
+import sys
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -209,102 +211,46 @@ def duration_plan(sentence: Sentence, rng: np.random.Generator, lead: float = 0.
 
 
 # ---------------------------------------------------------------------------------------------
-# espeak-ng through its shared library (phoneme events give the exact phone timing)
+# espeak-ng through its shared library (phoneme events give the exact phone timing), in a
+# fresh process per utterance: the library carries state between calls (see espeak_worker.py)
 
-class _EspeakID(ctypes.Union):
-    _fields_ = [("number", ctypes.c_int), ("name", ctypes.c_char_p), ("string", ctypes.c_char * 8)]
-
-
-class _EspeakEvent(ctypes.Structure):
-    _fields_ = [("type", ctypes.c_int), ("unique_identifier", ctypes.c_uint),
-                ("text_position", ctypes.c_int), ("length", ctypes.c_int),
-                ("audio_position", ctypes.c_int), ("sample", ctypes.c_int),
-                ("user_data", ctypes.c_void_p), ("id", _EspeakID)]
-
-
-_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctypes.c_int,
-                             ctypes.POINTER(_EspeakEvent))
-_EV_PHONEME = 7
-_AUDIO_SYNCHRONOUS = 2
-_INIT_PHONEME_EVENTS = 0x0001
-_INIT_DONT_EXIT = 0x8000
-_CHARS_UTF8 = 1
-_PHONEMES_INPUT = 0x100
-_RATE, _PITCH = 1, 3
-
-
-class _Espeak:
-    """The process-wide espeak-ng engine (the library has global state: one caller at a time)."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.lib = None
-        self.rate = 0
-        self._chunks: list[np.ndarray] = []
-        self._events: list[tuple[str, int]] = []
-        self._cb = _CALLBACK(self._on_synth)  # kept referenced: the library calls it later
-        name = ctypes.util.find_library("espeak-ng") or "libespeak-ng.so.1"
-        try:
-            lib = ctypes.CDLL(name)
-        except OSError:
-            return
-        rate = lib.espeak_Initialize(_AUDIO_SYNCHRONOUS, 0, None,
-                                     _INIT_PHONEME_EVENTS | _INIT_DONT_EXIT)
-        if rate <= 0:
-            return
-        lib.espeak_SetSynthCallback(self._cb)
-        lib.espeak_Synth.argtypes = [ctypes.c_char_p, ctypes.c_size_t, ctypes.c_uint, ctypes.c_int,
-                                     ctypes.c_uint, ctypes.c_uint, ctypes.c_void_p,
-                                     ctypes.c_void_p]
-        self.lib, self.rate = lib, int(rate)
-        self.voice = b""
-
-    def _on_synth(self, wav, n, events) -> int:
-        if n > 0 and wav:
-            self._chunks.append(np.ctypeslib.as_array(wav, shape=(n,)).copy())
-        i = 0
-        while events[i].type != 0:
-            ev = events[i]
-            if ev.type == _EV_PHONEME:
-                self._events.append((ev.id.string.decode("ascii", "replace"), int(ev.sample)))
-            i += 1
-        return 0
-
-    def speak(self, phonemes: str, voice: str, wpm: int, pitch: int) -> tuple[np.ndarray,
-                                                                             list[tuple[str, int]]]:
-        """Audio (int16 at self.rate) and (phoneme name, sample) events of `[[phonemes]]`."""
-        with self.lock:
-            if voice.encode() != self.voice:
-                if self.lib.espeak_SetVoiceByName(voice.encode()) != 0:
-                    raise BadInput(f"espeak-ng has no voice {voice!r}",
-                                   file=RESOURCES / "espeak.json", where="voice")
-                self.voice = voice.encode()
-            self.lib.espeak_SetParameter(_RATE, int(wpm), 0)
-            self.lib.espeak_SetParameter(_PITCH, int(pitch), 0)
-            self._chunks, self._events = [], []
-            text = f"[[{phonemes}]]".encode()
-            self.lib.espeak_Synth(text, len(text) + 1, 0, 1, 0, _CHARS_UTF8 | _PHONEMES_INPUT,
-                                  None, None)
-            self.lib.espeak_Synchronize()
-            audio = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.int16)
-            return audio, list(self._events)
-
-
-_ENGINE: _Espeak | None = None
-_ENGINE_LOCK = threading.Lock()
-
-
-def _engine() -> _Espeak | None:
-    global _ENGINE
-    with _ENGINE_LOCK:
-        if _ENGINE is None:
-            _ENGINE = _Espeak()
-    return _ENGINE if _ENGINE.lib is not None else None
+WORKER = Path(__file__).with_name("espeak_worker.py")
+_AVAILABLE: bool | None = None
 
 
 def espeak_available() -> bool:
     """Whether espeak-ng's library can be loaded (then the demo has audio)."""
-    return _engine() is not None
+    global _AVAILABLE
+    if _AVAILABLE is None:
+        name = ctypes.util.find_library("espeak-ng") or "libespeak-ng.so.1"
+        try:
+            ctypes.CDLL(name)
+            _AVAILABLE = True
+        except OSError:
+            _AVAILABLE = False
+    return _AVAILABLE
+
+
+def speak(phrases: list[str], voice: str = "en-us", wpm: int = 170, pitch: int = 50
+          ) -> tuple[int, list[tuple[np.ndarray, list[tuple[str, int]]]]]:
+    """(sample rate, [(int16 audio, [(phoneme, sample), ...]) per phrase]) from a fresh espeak-ng.
+
+    Raises BadInput if the worker fails (espeak-ng missing or broken)."""
+    request = json.dumps({"voice": voice, "wpm": int(wpm), "pitch": int(pitch),
+                          "phrases": list(phrases)})
+    try:
+        proc = subprocess.run([sys.executable, "-I", str(WORKER)], input=request, text=True,
+                              capture_output=True, timeout=120)
+        out = json.loads(proc.stdout)
+    except (OSError, subprocess.SubprocessError, ValueError) as exc:
+        raise BadInput(f"espeak-ng worker failed: {exc}", file=WORKER,
+                       hint="reinstall espeak-ng, or generate the demo without audio") from None
+    if "error" in out:
+        raise BadInput(f"espeak-ng: {out['error']}", file=WORKER,
+                       hint="reinstall espeak-ng, or generate the demo without audio")
+    res = [(np.frombuffer(base64.b64decode(r["audio"]), dtype="<i2").astype(np.int16),
+            [(str(n), int(k)) for n, k in r["events"]]) for r in out["results"]]
+    return int(out["rate"]), res
 
 
 @lru_cache(maxsize=1)
@@ -409,12 +355,12 @@ def _resample(audio: np.ndarray, rate: int) -> np.ndarray:
 def espeak_plan(sentence: Sentence, rng: np.random.Generator, lead: float = 0.25,
                 trail: float = 0.25, pause: float = 0.15) -> SpeechPlan | None:
     """Timing and 16 kHz audio from espeak-ng; None if espeak is missing or spoke other phones."""
-    eng = _engine()
-    if eng is None:
+    if not espeak_available():
         return None
     _, _, _, _, voice = _espeak_maps()
     wpm = int(rng.integers(150, 186))
     pitch = int(rng.integers(38, 62))
+    rate, spoken = speak([espeak_phonemes(ph) for ph in sentence.phrases], voice, wpm, pitch)
     ms16 = SAMPLE_RATE // 1000
     pieces = [np.zeros(int(round(lead * 1000)) * ms16)]
     t = int(round(lead * 1000))
@@ -426,16 +372,16 @@ def espeak_plan(sentence: Sentence, rng: np.random.Generator, lead: float = 0.25
             pauses.append(p)
             pieces.append(np.zeros(p * ms16))
             t += p
-        audio, events = eng.speak(espeak_phonemes(phrase), voice, wpm, pitch)
+        audio, events = spoken[k]
         expected = [ph for w in phrase for ph in w.phones]
         marks = match_events(expected, events)
         if marks is None:
             return None
         seg = audio[marks[0]:marks[-1]]
-        ms = [int(round((m - marks[0]) * 1000.0 / eng.rate)) for m in marks]
+        ms = [int(round((m - marks[0]) * 1000.0 / rate)) for m in marks]
         if any(b <= a for a, b in zip(ms, ms[1:])):
             return None
-        y = _resample(seg, eng.rate)
+        y = _resample(seg, rate)
         n = ms[-1] * ms16
         y = np.pad(y, (0, max(0, n - len(y))))[:n]
         pieces.append(y)

@@ -105,6 +105,9 @@ def write_output(out_dir: Path, out: "ExperimentOutput") -> list[Path]:
     record = {**out.meta, "rows": out.rows, "task_rows": out.task_rows, "best": out.best}
     if out.per_channel:
         record["per_channel"] = out.per_channel
+    if out.grid:
+        record["grid"] = out.grid
+        record["grid_tasks"] = out.grid_tasks
     js = out_dir / f"{out.kind}.json"
     atomic_write_text(js, json.dumps(_clean(record), indent=1, sort_keys=True))
     files.append(js)

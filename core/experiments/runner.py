@@ -13,10 +13,12 @@ import numpy as np
 
 from ..baselines import ContextEncoder, RegressionTreeBaseline, StaticViseme
 from ..errors import BadInput
-from ..evaluation import GRID_STEP, METRICS, EvaluationResult, evaluate, normalise_utterances
+from ..evaluation import (GRID_STEP, METRICS, EvaluationResult, collect, evaluate,
+                          normalise_utterances, score_utterance)
 from ..jobs import Job
 from ..model import Utterance, VisemeDB
 from ..visemes import build_database
+from .pruning import ThresholdView
 from .protocol import DEFAULT_EPS_REL, DEFAULT_IMPROVEMENT, DEFAULT_OCCUPANCY, TREE_ALGORITHMS
 
 
@@ -170,15 +172,61 @@ def run_task(data: ExperimentData, task: Task) -> list[TaskResult]:
     if not task.improvements or task.algorithm not in TREE_ALGORITHMS:
         res = evaluate(pred, utts, beta=data.beta, step=data.step, label=task.algorithm)
         return [TaskResult(task, res, n_leaves(pred), dt)]
-    from .pruning import prune_model
+    values = sorted(float(v) for v in task.improvements)
+    results = evaluate_thresholds(pred, utts, values, data.beta, data.step, task.algorithm)
+    view = ThresholdView(pred, values)
     out = []
-    for imp in sorted(task.improvements):
-        p = prune_model(pred, float(imp))
-        sub = replace(task, key=task.key + (float(imp),), improvements=(),
-                      settings=replace(task.settings, min_improvement=float(imp)))
-        res = evaluate(p, utts, beta=data.beta, step=data.step, label=task.algorithm)
-        out.append(TaskResult(sub, res, n_leaves(p), dt))
+    for k, (imp, res) in enumerate(zip(values, results)):
+        sub = replace(task, key=task.key + (imp,), improvements=(),
+                      settings=replace(task.settings, min_improvement=imp))
+        out.append(TaskResult(sub, res, view_leaves(view, k), dt / len(values)))
     return out
+
+
+class _Cached:
+    """A predictor returning one precomputed (N, C, n) array (for the triphones it was made for)."""
+
+    def __init__(self, channels, values: np.ndarray) -> None:
+        self.channels, self.values = channels, values
+
+    def predict(self, triphones) -> np.ndarray:
+        assert len(triphones) == len(self.values)
+        return self.values
+
+
+def evaluate_thresholds(model, utterances: Sequence[Utterance], thresholds: Sequence[float],
+                        beta: float = 0.5, step: float = GRID_STEP, label: str = ""
+                        ) -> list[EvaluationResult]:
+    """Score a tree Model as if trained at each threshold (one tree walk per utterance)."""
+    from ..visemes import triphones as make_triphones
+    view = ThresholdView(model, thresholds)
+    scored: list[list] = [[] for _ in thresholds]
+    for u in utterances:
+        uid = u.recording.id
+        if u.alignment is None or u.features is None or not u.alignment.phones:
+            for lst in scored:
+                lst.append((uid, None))
+            continue
+        tri = [tp.labels for tp in make_triphones(u.alignment.phones)]
+        allp = view.predict_all(tri)
+        for k, lst in enumerate(scored):
+            lst.append((uid, score_utterance(_Cached(view.channels, allp[k]), u, beta, step)))
+    return [collect(view.channels, sc, beta, step, label) for sc in scored]
+
+
+def view_leaves(view: ThresholdView, k: int) -> float:
+    """Mean leaves per channel of the tree the k-th threshold of a view stands for."""
+    counts = []
+    for (q, yes, no, forced, dd, means, thr) in view._trees:
+        n, stack = 0, [0]
+        while stack:
+            i = stack.pop()
+            if q[i] < 0 or (not forced[i] and dd[i] < thr[k]):
+                n += 1
+            else:
+                stack += [int(yes[i]), int(no[i])]
+        counts.append(n)
+    return float(np.mean(counts))
 
 
 def _run_chunk(data: ExperimentData, tasks: list[Task]) -> tuple[int, list[TaskResult]]:

@@ -58,6 +58,8 @@ class ExperimentOutput:
     best: dict = field(default_factory=dict)
     files: list[Path] = field(default_factory=list)
     per_channel: dict = field(default_factory=dict)
+    grid: list[dict] = field(default_factory=list)        # occupancy × threshold (CV rows)
+    grid_tasks: list[dict] = field(default_factory=list)  # the same per fold
 
 
 def _summary_row(base: dict, results: Sequence[TaskResult]) -> dict:
@@ -116,61 +118,78 @@ def training_size(data: ExperimentData, split: Split, config: ExperimentConfig,
 
 def sweep_occupancy(data: ExperimentData, split: Split, config: ExperimentConfig,
                     job: Job | None = None) -> ExperimentOutput:
-    """Fig. 7.2: leave-one-subset-out CV over min_occupancy (threshold at its default)."""
+    """Fig. 7.2: leave-one-subset-out CV over min_occupancy (threshold at its default).
+
+    Each tree is grown once per (occupancy, fold) at the lowest threshold of the improvement
+    sweep and scored at every threshold (exact, see `pruning`), so the whole occupancy ×
+    threshold grid is recorded (`grid`) and the improvement sweep needs no training.
+    """
     algs = [a for a in config.algorithms if a != "static"]
+    values = tuple(sorted({float(v) for v in config.improvement_values} | {DEFAULT_IMPROVEMENT}))
     tasks = []
     for alg in algs:
+        imps = values if alg in TREE_ALGORITHMS else ()
         for occ in config.occupancy_values:
-            s = Settings(int(occ), DEFAULT_IMPROVEMENT, config.eps_rel)
+            s = Settings(int(occ), imps[0] if imps else DEFAULT_IMPROVEMENT, config.eps_rel)
             for k in _folds(split, config):
                 tasks.append(Task(("sweep-occupancy", alg, int(occ), k), alg, s,
                                   tuple(split.without(k)), tuple(split.subsets[k]),
                                   task_seed(config.seed, alg, "fold", k),
-                                  (("fold", k),)))
+                                  (("fold", k),), improvements=imps))
     res = run_tasks(data, tasks, config.jobs, job, "sweep-occupancy")
-    rows, best = [], {}
+    grid = []
     for alg in algs:
         for occ in config.occupancy_values:
-            part = [r for r in res if r.task.algorithm == alg and
-                    r.task.settings.min_occupancy == int(occ)]
-            rows.append(_summary_row({"algorithm": alg, **part[0].task.settings.as_dict(),
-                                      "folds": len(part)}, part))
+            for imp in (values if alg in TREE_ALGORITHMS else (DEFAULT_IMPROVEMENT,)):
+                part = [r for r in res if r.task.algorithm == alg and
+                        r.task.settings.min_occupancy == int(occ) and
+                        r.task.settings.min_improvement == imp]
+                grid.append(_summary_row({"algorithm": alg, **part[0].task.settings.as_dict(),
+                                          "folds": len(part)}, part))
+    rows = [r for r in grid if r["min_improvement"] == DEFAULT_IMPROVEMENT]
+    best = {}
+    for alg in algs:
         mine = [r for r in rows if r["algorithm"] == alg]
         b = min(mine, key=lambda r: (_key(r["rmse"]), r["min_occupancy"]))
         best[alg] = {"min_occupancy": int(b["min_occupancy"]), "cv_rmse": b["rmse"]}
-    return ExperimentOutput("sweep-occupancy", rows, [r.row() for r in res],
-                            _meta("sweep-occupancy", data, split, config), best=best)
+    out = ExperimentOutput("sweep-occupancy", rows,
+                           [r.row() for r in res if r.task.settings.min_improvement ==
+                            DEFAULT_IMPROVEMENT],
+                           _meta("sweep-occupancy", data, split, config), best=best)
+    out.grid = grid
+    out.grid_tasks = [r.row() for r in res]
+    return out
 
 
-def sweep_improvement(data: ExperimentData, split: Split, config: ExperimentConfig,
-                      best_occupancy: dict[str, int], job: Job | None = None) -> ExperimentOutput:
-    """Fig. 7.3: leave-one-subset-out CV over min_improvement at each tree's best occupancy."""
-    algs = [a for a in config.algorithms if a in TREE_ALGORITHMS]
-    tasks = []
+def sweep_improvement(occupancy: ExperimentOutput | dict, config: ExperimentConfig
+                      ) -> ExperimentOutput:
+    """Fig. 7.3: CV over min_improvement at each tree's best occupancy, read off the grid the
+    occupancy sweep recorded (an ExperimentOutput or its JSON record)."""
+    if isinstance(occupancy, ExperimentOutput):
+        grid, tasks, meta, occ_best = (occupancy.grid, occupancy.grid_tasks, occupancy.meta,
+                                       occupancy.best)
+    else:
+        grid, tasks, meta, occ_best = (occupancy["grid"], occupancy["grid_tasks"],
+                                       {k: occupancy[k] for k in occupancy
+                                        if k not in ("rows", "task_rows", "grid", "grid_tasks",
+                                                     "best", "per_channel")},
+                                       occupancy["best"])
+    algs = [a for a in config.algorithms if a in TREE_ALGORITHMS and a in occ_best]
+    values = sorted(float(v) for v in config.improvement_values)
+    rows, task_rows, best = [], [], {}
     for alg in algs:
-        occ = int(best_occupancy.get(alg, DEFAULT_OCCUPANCY))
-        values = tuple(sorted(float(v) for v in config.improvement_values))
-        # one tree per fold at the lowest threshold, pruned to every other (exact, see pruning)
-        s = Settings(occ, values[0], config.eps_rel)
-        for k in _folds(split, config):
-            tasks.append(Task(("sweep-improvement", alg, k), alg, s,
-                              tuple(split.without(k)), tuple(split.subsets[k]),
-                              task_seed(config.seed, alg, "fold", k), (("fold", k),),
-                              improvements=values))
-    res = run_tasks(data, tasks, config.jobs, job, "sweep-improvement")
-    rows, best = [], {}
-    for alg in algs:
-        for imp in config.improvement_values:
-            part = [r for r in res if r.task.algorithm == alg and
-                    r.task.settings.min_improvement == float(imp)]
-            rows.append(_summary_row({"algorithm": alg, **part[0].task.settings.as_dict(),
-                                      "folds": len(part)}, part))
-        mine = [r for r in rows if r["algorithm"] == alg]
-        b = min(mine, key=lambda r: (_key(r["rmse"]), -r["min_improvement"]))
-        best[alg] = {"min_occupancy": int(b["min_occupancy"]),
-                     "min_improvement": float(b["min_improvement"]), "cv_rmse": b["rmse"]}
-    return ExperimentOutput("sweep-improvement", rows, [r.row() for r in res],
-                            _meta("sweep-improvement", data, split, config), best=best)
+        occ = int(occ_best[alg]["min_occupancy"])
+        mine = [r for r in grid if r["algorithm"] == alg and r["min_occupancy"] == occ
+                and float(r["min_improvement"]) in values]
+        mine.sort(key=lambda r: float(r["min_improvement"]))
+        rows += mine
+        task_rows += [r for r in tasks if r["algorithm"] == alg and r["min_occupancy"] == occ
+                      and float(r["min_improvement"]) in values]
+        b = min(mine, key=lambda r: (_key(r["rmse"]), -float(r["min_improvement"])))
+        best[alg] = {"min_occupancy": occ, "min_improvement": float(b["min_improvement"]),
+                     "cv_rmse": b["rmse"]}
+    return ExperimentOutput("sweep-improvement", rows, task_rows,
+                            {**meta, "experiment": "sweep-improvement"}, best=best)
 
 
 def final(data: ExperimentData, split: Split, config: ExperimentConfig, tuned: dict[str, dict],
@@ -190,7 +209,8 @@ def final(data: ExperimentData, split: Split, config: ExperimentConfig, tuned: d
                                                                DEFAULT_IMPROVEMENT)),
                                                    float(t.get("eps_rel", config.eps_rel)))))
             for name, s in variants:
-                tasks.append((proto, d, Task(("final", proto, alg, name), alg, s,
+                key = ("final", [p for p, _ in sets].index(proto), ALGORITHMS.index(alg), name)
+                tasks.append((proto, d, Task(key, alg, s,
                                              tuple(split.train), tuple(split.test),
                                              task_seed(config.seed, alg, "final"),
                                              (("protocol", proto), ("setting", name)))))
@@ -220,7 +240,8 @@ def _matching(meta: dict | None, split: Split, config: ExperimentConfig) -> bool
         return False
     cfg = dict(meta.get("config", {}))
     mine = config.as_dict()
-    keys = ("test_fraction", "n_subsets", "seed", "beta", "eps_rel", "max_folds")
+    keys = ("test_fraction", "n_subsets", "seed", "beta", "eps_rel", "max_folds",
+            "occupancy_values", "improvement_values")
     return meta.get("split", {}).get("test") == split.test and \
         meta.get("split", {}).get("subsets") == [list(s) for s in split.subsets] and \
         all(cfg.get(k) == mine.get(k) for k in keys)
@@ -253,24 +274,22 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
 
     if kind in ("training-size", "all"):
         emit(training_size(data, split, config, job))
-    occ_best = imp_best = None
-    if kind in ("sweep-occupancy", "all"):
-        occ_best = emit(sweep_occupancy(data, split, config, job)).best
+    occ_out: ExperimentOutput | dict | None = None
+    imp_best = None
     if kind in ("sweep-improvement", "final"):
         saved = read_sidecar(out_dir, "sweep-occupancy")
-        if _matching(saved, split, config):
-            occ_best = saved.get("best", {})
-    if kind in ("sweep-improvement", "all") or (kind == "final" and occ_best is None):
-        if occ_best is None:
-            occ_best = emit(sweep_occupancy(data, split, config, job)).best
+        if _matching(saved, split, config) and "grid" in saved:
+            occ_out = saved
     if kind == "final":
         saved = read_sidecar(out_dir, "sweep-improvement")
-        if _matching(saved, split, config):
+        if occ_out is not None and _matching(saved, split, config):
             imp_best = saved.get("best", {})
+    if occ_out is None and kind != "training-size":
+        occ_out = emit(sweep_occupancy(data, split, config, job))
     if kind in ("sweep-improvement", "all") or (kind == "final" and imp_best is None):
-        imp_best = emit(sweep_improvement(data, split, config,
-                                          {a: v["min_occupancy"] for a, v in occ_best.items()},
-                                          job)).best
+        imp_best = emit(sweep_improvement(occ_out, config)).best
+    occ_best = occ_out.best if isinstance(occ_out, ExperimentOutput) else \
+        (occ_out or {}).get("best", {})
     if kind in ("final", "all"):
         tuned = {a: dict(v) for a, v in imp_best.items()}
         for a in BASELINES:

@@ -82,7 +82,11 @@ _OPEN_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
 def to_gray(img: np.ndarray) -> np.ndarray:
     """Grey uint8 of a BGR (or already grey) image or crop."""
-    return img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    if img.ndim == 2:
+        return img
+    if not img.flags.c_contiguous:          # a crop: one contiguous copy first is faster
+        img = np.ascontiguousarray(img)
+    return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
 
 
 def clip_box(box: Box, size: tuple[int, int]) -> Box:
@@ -101,8 +105,14 @@ def detect(frame: np.ndarray, roi: Box | None = None,
 
 
 def detect_gray(gray: np.ndarray, origin: tuple[int, int],
-                params: DetectParams = DetectParams()) -> Detections:
-    """As detect(), on a grey crop whose top-left pixel is at `origin` in the image."""
+                params: DetectParams = DetectParams(), near: np.ndarray | None = None,
+                reach: np.ndarray | float | None = None) -> Detections:
+    """As detect(), on a grey crop whose top-left pixel is at `origin` in the image.
+
+    With `near` (M, 2 image px) and `reach` (px, per point or one value), only blobs within
+    reach of some point are measured as marker candidates (the tracker's gates); the others are
+    kept as unmeasured bright blobs, which is all quality control needs of them.
+    """
     ox, oy = origin
     gh, gw = gray.shape
     roi = (ox, oy, ox + gw, oy + gh)
@@ -116,42 +126,51 @@ def detect_gray(gray: np.ndarray, origin: tuple[int, int],
     n, _, stats, cents = cv2.connectedComponentsWithStats(bw, connectivity=8, ltype=cv2.CV_16U)
     if n <= 1:
         return _empty(roi)
-    stats = stats[1:]
-    keep = stats[:, 4] >= 3                 # one- and two-pixel specks are noise
-    if not keep.any():
+    keep = np.flatnonzero(stats[1:, 4] >= 3) + 1          # one- and two-pixel specks are noise
+    if len(keep) == 0:
         return _empty(roi)
     stats = stats[keep]
-    xy = cents[1:][keep].astype(np.float64)
+    xy = cents[keep]
     area = stats[:, 4].astype(np.float64)
     bwid = stats[:, 2]
     bhei = stats[:, 3]
+    big = np.maximum(bwid, bhei)
     r = params.radius
+    fill = area / (bwid * bhei)
     if params.unknown_size:
-        size_ok = (area >= 6) & (area <= 300) & (np.maximum(bwid, bhei) <= 24)
+        shape_ok = (area >= 6) & (area <= 300) & (big <= 24)
     else:
         disc = np.pi * r * r
-        size_ok = ((area >= params.min_area_frac * disc) & (area <= params.max_area_frac * disc)
-                   & (np.maximum(bwid, bhei) <= 2.9 * r + 2))
-    boxes = np.stack([stats[:, 0], stats[:, 1], stats[:, 0] + bwid, stats[:, 1] + bhei], axis=1)
-    aspect = np.maximum(bwid, bhei) / np.maximum(np.minimum(bwid, bhei), 1)
-    fill = area / (bwid * bhei)
-    roundness = fill / (np.pi / 4)
-    shape_ok = size_ok & (aspect <= params.max_aspect) & (fill >= params.min_fill)
+        shape_ok = ((area >= params.min_area_frac * disc) & (area <= params.max_area_frac * disc)
+                    & (big <= 2.9 * r + 2))
+    shape_ok &= (big <= params.max_aspect * np.minimum(bwid, bhei)) & (fill >= params.min_fill)
+    if near is not None and len(near):
+        px = np.asarray(near, dtype=np.float64)
+        d2 = ((xy[:, None, 0] + ox - px[None, :, 0]) ** 2
+              + (xy[:, None, 1] + oy - px[None, :, 1]) ** 2)
+        lim = np.asarray(reach, dtype=np.float64) + r
+        shape_ok &= (d2 <= lim * lim).any(axis=1)
     contrast = np.zeros(len(area))
     shift = np.zeros(len(area))
     k = np.flatnonzero(shape_ok)
     if len(k):
         win = 4 if params.unknown_size else params.window
         cx, cy, height, ok, sh = refine(gray, xy[k, 0], xy[k, 1], win)
-        xy[k, 0], xy[k, 1], contrast[k], shift[k] = cx, cy, height, sh
-        shape_ok[k] = ok
-    marker_like = shape_ok & (contrast >= params.min_contrast)
-    _dedupe(xy, area, marker_like, r)
+        xy[k, 0] = cx
+        xy[k, 1] = cy
+        contrast[k] = height
+        shift[k] = sh
+        shape_ok[k] = ok & (height >= params.min_contrast)
+        if len(k) > 1:
+            _dedupe(xy, area, shape_ok, r)
     xy[:, 0] += ox
     xy[:, 1] += oy
-    boxes[:, [0, 2]] += ox
-    boxes[:, [1, 3]] += oy
-    return Detections(xy, area, contrast, roundness, marker_like, boxes, roi, shift)
+    boxes = stats[:, :4].copy()
+    boxes[:, 2] += boxes[:, 0] + ox
+    boxes[:, 3] += boxes[:, 1] + oy
+    boxes[:, 0] += ox
+    boxes[:, 1] += oy
+    return Detections(xy, area, contrast, fill / (np.pi / 4), shape_ok, boxes, roi, shift)
 
 
 def _empty(roi: Box) -> Detections:
@@ -173,102 +192,99 @@ def _dedupe(xy: np.ndarray, area: np.ndarray, marker_like: np.ndarray, r: float)
 
 @dataclass(frozen=True)
 class _Grid:
-    """Flat offsets of a (2 win + 5)^2 patch: its outer ring, inner window and disc weights."""
+    """Offsets of the centroid window for one window size and image width.
+
+    The patch around a point is (2 win + 5)^2: its outer one-pixel ring gives the surround, the
+    inner (2 win + 1)^2 window the weights. `moments` maps window weights to
+    [sum, sum x, sum y] over the round window and the same over a disc one pixel smaller.
+    """
 
     R: int
-    dy: np.ndarray          # (S*S,) row offsets
-    dx: np.ndarray          # (S*S,) column offsets
-    ring: np.ndarray        # indices into the patch of the one-pixel outer ring
-    core: np.ndarray        # indices of the inner (2 win + 1)^2 window
-    disc: np.ndarray        # (W*W,) float32 1 inside the round window, else 0
-    cy: np.ndarray          # (W*W,) float32 row offsets of the core
-    cx: np.ndarray          # (W*W,) float32 column offsets of the core
-    inner: np.ndarray       # (W*W, 3) float32 [1, x, y] inside a disc one pixel smaller
+    ring: np.ndarray        # flat offsets of the ring
+    core: np.ndarray        # flat offsets of the inner window
+    moments: np.ndarray     # (W*W, 6) float32
+    disc: np.ndarray        # (W*W,) bool inside the round window
 
 
-_GRIDS: dict[int, _Grid] = {}
+_GRIDS: dict[tuple[int, int], _Grid] = {}
 
 
-def _grid(win: int) -> _Grid:
-    g = _GRIDS.get(win)
+def _grid(win: int, width: int) -> _Grid:
+    g = _GRIDS.get((win, width))
     if g is None:
         R = win + 2
         o = np.arange(-R, R + 1)
         yy, xx = np.meshgrid(o, o, indexing="ij")
         yy, xx = yy.ravel(), xx.ravel()
-        ring = np.flatnonzero((np.abs(yy) == R) | (np.abs(xx) == R))
-        core = np.flatnonzero((np.abs(yy) <= win) & (np.abs(xx) <= win))
-        r2 = yy[core] ** 2 + xx[core] ** 2
-        disc = (r2 <= (win + 0.5) ** 2).astype(np.float32)
-        small = (r2 <= (win - 0.5) ** 2).astype(np.float32)
-        inner = np.stack([small, small * xx[core], small * yy[core]], axis=1).astype(np.float32)
-        g = _GRIDS[win] = _Grid(R, yy, xx, ring, core, disc, yy[core].astype(np.float32),
-                                xx[core].astype(np.float32), inner)
+        flat = yy * width + xx
+        ring = flat[(np.abs(yy) == R) | (np.abs(xx) == R)]
+        inside = (np.abs(yy) <= win) & (np.abs(xx) <= win)
+        cy, cx = yy[inside], xx[inside]
+        r2 = cy ** 2 + cx ** 2
+        disc = r2 <= (win + 0.5) ** 2
+        small = r2 <= (win - 0.5) ** 2
+        mom = np.stack([disc, disc * cx, disc * cy, small, small * cx, small * cy],
+                       axis=1).astype(np.float32)
+        g = _GRIDS[(win, width)] = _Grid(R, ring.astype(np.intp), flat[inside].astype(np.intp),
+                                         mom, disc)
     return g
 
 
-def _patches(gray: np.ndarray, x: np.ndarray, y: np.ndarray, g: _Grid
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(patches (K, S*S) uint8, centre columns, centre rows, inside-image mask)."""
+def _window_moments(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int):
+    """Shared core of centroids(): (xi, yi, ok, bg, height, moments (K, 6), core values)."""
     gh, gw = gray.shape
-    R = g.R
-    xi = np.floor(x + 0.5).astype(np.intp)
-    yi = np.floor(y + 0.5).astype(np.intp)
-    ok = (xi >= R) & (yi >= R) & (xi < gw - R) & (yi < gh - R)
-    if not ok.all():
-        xi = np.minimum(np.maximum(xi, R), gw - R - 1)
-        yi = np.minimum(np.maximum(yi, R), gh - R - 1)
     if not gray.flags.c_contiguous:
         gray = np.ascontiguousarray(gray)
+    g = _grid(win, gw)
+    R = g.R
+    xi = np.rint(x).astype(np.intp)
+    yi = np.rint(y).astype(np.intp)
+    ok = (xi >= R) & (yi >= R) & (xi < gw - R) & (yi < gh - R)
+    if not ok.all():
+        np.clip(xi, R, gw - R - 1, out=xi)
+        np.clip(yi, R, gh - R - 1, out=yi)
+    base = (yi * gw + xi)[:, None]
     flat = gray.reshape(-1)
-    idx = (yi * gw + xi)[:, None] + (g.dy * gw + g.dx)[None, :]
-    return flat[idx], xi, yi, ok
+    ring = flat[base + g.ring]
+    mid = ring.shape[1] // 2
+    bg = np.partition(ring, mid, axis=1)[:, mid].astype(np.float32)
+    core = flat[base + g.core].astype(np.float32)
+    height = core.max(axis=1) - bg
+    wts = core - (bg + 0.5 * height)[:, None]
+    np.maximum(wts, 0.0, out=wts)
+    return xi, yi, ok, bg, height, wts @ g.moments, core
 
 
 def centroids(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int, with_shift: bool = False
               ) -> tuple[np.ndarray, ...]:
-    """Half-height intensity-weighted centroids around many points at once.
+    """Half-height intensity-weighted centroids around many (finite) points at once.
 
     For each point the surround is the median of a one-pixel ring two pixels outside the
     window; weights are grey minus (surround + half the peak height), clipped at zero, over a
-    round window of radius win + 0.5. Returns (x, y, contrast, ok); windows that leave the
-    image (or too faint blobs) are not ok. With `with_shift`, also the distance between this
-    centroid and the one over a disc one pixel smaller: a bright neighbour (teeth, a highlight)
-    reaching into the window pulls the two apart.
+    round window of radius win + 0.5 (round, so teeth below a lip marker stay out). Returns
+    (x, y, contrast, ok); windows that leave the image (or too faint blobs) are not ok. With
+    `with_shift`, also the distance between this centroid and the one over a disc one pixel
+    smaller: a bright neighbour (teeth, a highlight) reaching into the window pulls them apart.
     """
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     n = len(x)
-    g = _grid(win)
     gh, gw = gray.shape
-    if n == 0 or gw < 2 * g.R + 1 or gh < 2 * g.R + 1:
+    if n == 0 or gw < 2 * win + 5 or gh < 2 * win + 5:
         out = (x.copy(), y.copy(), np.zeros(n), np.zeros(n, bool))
         return out + (np.zeros(n),) if with_shift else out
-    finite = np.isfinite(x) & np.isfinite(y)
-    if not finite.all():
-        x = np.where(finite, x, 0.0)
-        y = np.where(finite, y, 0.0)
-    patch, xi, yi, ok = _patches(gray, x, y, g)
-    ring = patch[:, g.ring]
-    mid = ring.shape[1] // 2
-    bg = np.partition(ring, mid, axis=1)[:, mid].astype(np.float32)
-    core = patch[:, g.core].astype(np.float32)
-    height = core.max(axis=1) - bg
-    wts = core - (bg + 0.5 * height)[:, None]
-    np.maximum(wts, 0.0, out=wts)
-    wts *= g.disc                               # round window: keeps teeth below a lip marker out
-    s = wts.sum(axis=1)
-    good = ok & finite & (height > 1.0) & (s > 0)
-    s[s <= 0] = 1.0
-    cx = (wts @ g.cx) / s
-    cy = (wts @ g.cy) / s
+    xi, yi, ok, _, height, mom, _ = _window_moments(gray, x, y, win)
+    s = mom[:, 0]
+    good = ok & (height > 1.0) & (s > 0)
+    s = np.where(s > 0, s, 1.0)
+    cx = mom[:, 1] / s
+    cy = mom[:, 2] / s
     out = (xi + cx, yi + cy, height.astype(np.float64), good)
     if not with_shift:
         return out
-    m = wts @ g.inner
-    m0 = np.where(m[:, 0] > 0, m[:, 0], 1.0)
-    shift = np.hypot(m[:, 1] / m0 - cx, m[:, 2] / m0 - cy)
-    return out + (np.where(m[:, 0] > 0, shift, 0.0),)
+    s2 = np.where(mom[:, 3] > 0, mom[:, 3], 1.0)
+    shift = np.hypot(mom[:, 4] / s2 - cx, mom[:, 5] / s2 - cy)
+    return out + (shift,)
 
 
 def centroid_window(gray: np.ndarray, x: float, y: float, win: int
@@ -282,10 +298,9 @@ def centroid_window(gray: np.ndarray, x: float, y: float, win: int
 
 def refine(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """centroids() with shift, repeated once for the points whose nearest pixel moved."""
+    """centroids() with shift, repeated once for the points that moved off their window centre."""
     cx, cy, h, ok, sh = centroids(gray, x, y, win, True)
-    again = ok & ((np.floor(cx + 0.5) != np.floor(x + 0.5))
-                  | (np.floor(cy + 0.5) != np.floor(y + 0.5)))
+    again = ok & ((np.abs(cx - np.floor(x + 0.5)) > 0.75) | (np.abs(cy - np.floor(y + 0.5)) > 0.75))
     if again.any():
         k = np.flatnonzero(again)
         cx2, cy2, h2, ok2, sh2 = centroids(gray, cx[k], cy[k], win, True)
@@ -297,19 +312,12 @@ def refine(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
 def blob_shape(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int
                ) -> tuple[np.ndarray, np.ndarray]:
     """(area above half height inside the round window, contrast) at many points."""
-    x = np.asarray(x, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    g = _grid(win)
+    x = np.nan_to_num(np.asarray(x, dtype=np.float64))
+    y = np.nan_to_num(np.asarray(y, dtype=np.float64))
     gh, gw = gray.shape
-    if len(x) == 0 or gw < 2 * g.R + 1 or gh < 2 * g.R + 1:
+    if len(x) == 0 or gw < 2 * win + 5 or gh < 2 * win + 5:
         return np.zeros(len(x)), np.zeros(len(x))
-    x = np.nan_to_num(x)
-    y = np.nan_to_num(y)
-    patch, _, _, _ = _patches(gray, x, y, g)
-    ring = patch[:, g.ring]
-    mid = ring.shape[1] // 2
-    bg = np.partition(ring, mid, axis=1)[:, mid].astype(np.float32)
-    core = patch[:, g.core].astype(np.float32)
-    height = core.max(axis=1) - bg
-    above = (core >= (bg + 0.5 * height)[:, None]) & (g.disc > 0)
+    _, _, _, bg, height, _, core = _window_moments(gray, x, y, win)
+    g = _grid(win, gw)
+    above = (core >= (bg + 0.5 * height)[:, None]) & g.disc
     return above.sum(axis=1).astype(np.float64), height.astype(np.float64)

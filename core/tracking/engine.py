@@ -188,7 +188,7 @@ def track_video(path: str | Path, init: dict[str, tuple[float, float]] | None = 
     """
     t0 = time.perf_counter()
     params = params or TrackParams()
-    reader = VideoReader(path, cache_size=2 * _BLOCK)
+    reader = VideoReader(path, cache_size=2)
     try:
         n = reader.n_frames
         start = int(start)
@@ -287,7 +287,7 @@ def retrack(video_path: str | Path, track: MarkerTrack, from_frame: int,
         raise BadInput(f"direction must be forward, backward or both, not {direction!r}")
     params = params or TrackParams()
     out = track.copy()
-    reader = VideoReader(video_path, cache_size=2 * _BLOCK)
+    reader = VideoReader(video_path, cache_size=2)
     try:
         n = min(reader.n_frames, out.n_frames)
         f = int(from_frame)

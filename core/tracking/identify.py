@@ -180,63 +180,59 @@ class KalmanCV:
     """Constant-velocity Kalman filters for M points at once (x and y share one covariance).
 
     `damping` < 1 makes the velocity decay between frames (F = [[1, d], [0, d]]): speech motion at
-    video rates reverses often, and a damped prediction overshoots less.
+    video rates reverses often, and a damped prediction overshoots less. The shared covariance
+    is kept as three (M,) arrays p00, p01, p11 (position, cross, velocity).
     """
 
     def __init__(self, xy: np.ndarray, accel_sigma: float = 3.0, meas_sigma: float = 0.25,
                  init_vel_sigma: float = 3.0, damping: float = 0.5) -> None:
-        self.d = float(damping)
         m = len(xy)
+        self.d = float(damping)
         self.pos = np.array(xy, dtype=np.float64)
         self.vel = np.zeros((m, 2))
-        self.P = np.zeros((m, 2, 2))
-        self.P[:, 0, 0] = meas_sigma ** 2
-        self.P[:, 1, 1] = init_vel_sigma ** 2
-        q = accel_sigma ** 2
-        self.Q = np.array([[0.25 * q, 0.5 * q], [0.5 * q, q]])
         self.R = meas_sigma ** 2
+        self.p00 = np.full(m, self.R)
+        self.p01 = np.zeros(m)
+        self.p11 = np.full(m, init_vel_sigma ** 2)
+        q = accel_sigma ** 2
+        self.q00, self.q01, self.q11 = 0.25 * q, 0.5 * q, q
 
     def predict(self) -> np.ndarray:
         """Advance one frame; returns the predicted positions (M, 2)."""
         d = self.d
-        self.pos = self.pos + d * self.vel
-        self.vel = d * self.vel
-        P = self.P
-        p00 = P[:, 0, 0] + 2 * d * P[:, 0, 1] + d * d * P[:, 1, 1]
-        p01 = d * P[:, 0, 1] + d * d * P[:, 1, 1]
-        p11 = d * d * P[:, 1, 1]
-        P[:, 0, 0] = p00
-        P[:, 0, 1] = P[:, 1, 0] = p01
-        P[:, 1, 1] = p11
-        P += self.Q
+        self.vel *= d
+        self.pos += self.vel
+        dd11 = (d * d) * self.p11
+        self.p00 = self.p00 + (2 * d) * self.p01 + dd11 + self.q00
+        self.p01 = d * self.p01 + dd11 + self.q01
+        self.p11 = dd11 + self.q11
         return self.pos
 
     def sigma(self) -> np.ndarray:
         """(M,) innovation standard deviation of each point, px."""
-        return np.sqrt(self.P[:, 0, 0] + self.R)
+        return np.sqrt(self.p00 + self.R)
 
     def update(self, mask: np.ndarray, z: np.ndarray) -> None:
         """Correct the points in `mask` with measurements z (M, 2) (rows outside mask ignored)."""
-        if not mask.any():
-            return
-        P = self.P[mask]
-        s = P[:, 0, 0] + self.R
-        k0 = P[:, 0, 0] / s
-        k1 = P[:, 1, 0] / s
-        nu = z[mask] - self.pos[mask]
-        self.pos[mask] += k0[:, None] * nu
-        self.vel[mask] += k1[:, None] * nu
-        p00 = (1 - k0) * P[:, 0, 0]
-        p01 = (1 - k0) * P[:, 0, 1]
-        p11 = P[:, 1, 1] - k1 * P[:, 0, 1]
-        P[:, 0, 0], P[:, 0, 1], P[:, 1, 0], P[:, 1, 1] = p00, p01, p01, p11
-        self.P[mask] = P
+        w = np.asarray(mask, dtype=np.float64)
+        s = self.p00 + self.R
+        k0 = w * self.p00 / s
+        k1 = w * self.p01 / s
+        nu = np.where(w[:, None] > 0, z - self.pos, 0.0)
+        self.pos += k0[:, None] * nu
+        self.vel += k1[:, None] * nu
+        p01 = self.p01
+        self.p11 = self.p11 - k1 * p01
+        self.p01 = (1 - k0) * p01
+        self.p00 = (1 - k0) * self.p00
 
     def reset(self, i: int, xy, vel=None, vel_sigma: float = 3.0) -> None:
         """Put point i at xy (a correction), optionally with a velocity."""
         self.pos[i] = xy
         self.vel[i] = (0.0, 0.0) if vel is None else vel
-        self.P[i] = np.diag([self.R, vel_sigma ** 2])
+        self.p00[i] = self.R
+        self.p01[i] = 0.0
+        self.p11[i] = vel_sigma ** 2
 
 
 def assign(pred: np.ndarray, gate: np.ndarray, cand: np.ndarray
@@ -251,9 +247,14 @@ def assign(pred: np.ndarray, gate: np.ndarray, cand: np.ndarray
     if len(cand) == 0:
         return match, dist
     d = np.hypot(pred[:, None, 0] - cand[None, :, 0], pred[:, None, 1] - cand[None, :, 1])
-    valid = d <= gate[:, None]
-    valid &= np.isfinite(d)
-    if not valid.any():
+    valid = d <= gate[:, None]                  # NaN distances compare False
+    per_row = valid.sum(axis=1)
+    if per_row.max() == 0:
+        return match, dist
+    if per_row.max() == 1 and valid.sum(axis=0).max() <= 1:   # unambiguous: no search needed
+        rows, cols = np.nonzero(valid)
+        match[rows] = cols
+        dist[rows] = d[rows, cols]
         return match, dist
     cost = np.where(valid, (d / gate[:, None]) ** 2, 1e6)
     rows, cols = linear_sum_assignment(cost)

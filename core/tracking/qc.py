@@ -6,6 +6,7 @@ Reasons are short stable strings (the GUI and the CLI summary key on them):
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,30 +35,31 @@ class QCParams:
 
 
 def geometry_problems(xy: np.ndarray, ref_width: float, p: QCParams) -> list[int]:
-    """Markers of one frame (6, 2) involved in a layout violation (corner/vertical order, width)."""
-    bad: set[int] = set()
-    if not np.isfinite(ref_width) or ref_width <= 0:
+    """Markers of one frame (6, 2) involved in a layout violation (corner/vertical order, width).
+
+    NaN positions are skipped.
+    """
+    if not (ref_width > 0 and math.isfinite(ref_width)):
         return []
     tol = p.order_margin_frac * ref_width
-    x, y = xy[:, 0], xy[:, 1]
-
-    def check(cond: bool, *who: int) -> None:
-        if not cond:
-            bad.update(who)
-
-    with np.errstate(invalid="ignore"):
-        for a, b in ((NOSE, TOP), (TOP, BOTTOM), (BOTTOM, CHIN)):
-            if np.isfinite(y[a]) and np.isfinite(y[b]):
-                check(y[a] < y[b] + (tol if (a, b) == (TOP, BOTTOM) else 0.0), a, b)
-        for mid in (TOP, BOTTOM):
-            if np.isfinite(x[LEFT]) and np.isfinite(x[mid]):
-                check(x[LEFT] < x[mid] - tol, LEFT, mid)
-            if np.isfinite(x[RIGHT]) and np.isfinite(x[mid]):
-                check(x[RIGHT] > x[mid] + tol, RIGHT, mid)
-        if np.isfinite(x[LEFT]) and np.isfinite(x[RIGHT]):
-            w = float(np.hypot(*(xy[RIGHT] - xy[LEFT])))
-            lo, hi = p.width_range
-            check(lo * ref_width <= w <= hi * ref_width, LEFT, RIGHT)
+    (nx, ny), (cx, cy), (tx, ty), (bx, by), (lx, ly), (rx, ry) = xy.tolist()
+    bad: set[int] = set()
+    # comparisons with NaN are False, so each check is written as "violated if"
+    if ny >= ty:
+        bad.update((NOSE, TOP))
+    if ty >= by + tol:
+        bad.update((TOP, BOTTOM))
+    if by >= cy:
+        bad.update((BOTTOM, CHIN))
+    for mid, mx in ((TOP, tx), (BOTTOM, bx)):
+        if lx >= mx - tol:
+            bad.update((LEFT, mid))
+        if rx <= mx + tol:
+            bad.update((RIGHT, mid))
+    w = math.hypot(rx - lx, ry - ly)
+    lo, hi = p.width_range
+    if math.isfinite(w) and not (lo * ref_width <= w <= hi * ref_width):
+        bad.update((LEFT, RIGHT))
     return sorted(bad)
 
 

@@ -11,7 +11,6 @@ import threading
 from pathlib import Path
 
 import numpy as np
-import pytest
 from PySide6.QtCore import Qt
 
 from core.model import PointStatus
@@ -185,6 +184,11 @@ def test_import_preview_then_import(make_window, gui_corpus, prompts, tmp_path, 
     preview = prompts.previews[-1]
     assert [u.recording.id for u in preview.utterances] == ["demo_0000"]
     assert any("demo_0001" in str(p) for p in preview.problems)
+    from app.dialogs.import_preview import ImportPreviewDialog
+    dlg = ImportPreviewDialog(bad, preview, w)
+    qtbot.addWidget(dlg)
+    assert dlg.table.topLevelItemCount() == 1 and dlg.table.topLevelItem(0).text(0) == "demo_0000"
+    assert dlg.problems.count() == len(preview.problems) >= 1
     assert w.ctx.project is not None and w.ctx.project.recordings() == []  # cancelled: unchanged
     # the good folder imports, in the worker, and the list shows it
     prompts.corpus, prompts.import_ok = gui_corpus, True
@@ -202,7 +206,7 @@ def test_import_preview_then_import(make_window, gui_corpus, prompts, tmp_path, 
     qtbot.waitUntil(lambda: w.recordings.row_text("demo_0001")[6] == "✓", timeout=5000)
 
 
-def test_settings_recent_and_layout_persist(make_window, project_path, tmp_path):
+def test_settings_recent_and_layout_persist(make_window, project_path, tmp_path, prompts):
     ini = tmp_path / "layout.ini"
     w = make_window(project_path, settings_file=ini)
     assert list(w.workspaces) == ["tracking"] and w.tabs.count() == 1
@@ -221,6 +225,12 @@ def test_settings_recent_and_layout_persist(make_window, project_path, tmp_path)
         assert key in helped
     w2.toggle_help()
     assert w2.help.isVisible()
+    w2.toggle_help()
+    # File ▸ New makes an empty project and opens it
+    prompts.new_path = tmp_path / "fresh.vlab"
+    w2.new_project()
+    assert w2.ctx.project.path == prompts.new_path and w2.recordings.ids == []
+    assert w2.windowTitle().endswith("fresh.vlab")
 
 
 def test_screenshot_cli(project_path, tmp_path):

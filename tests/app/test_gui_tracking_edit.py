@@ -93,6 +93,12 @@ def test_keyboard_navigation_and_flagged_frames(tracking, qtbot):
     x = ws.timeline._x_of(9)
     qtbot.mouseClick(ws.timeline, Qt.MouseButton.LeftButton, pos=QPoint(int(x), 5))
     assert s.frame == 9
+    # the plot follows the selected marker, or shows the feature channels
+    assert ws.plot.plots[0].getAxis("left").labelText.startswith("left")
+    ws.plot_choice.setCurrentIndex(1)
+    assert sum(len(c) for c in ws.plot.curves) == 7
+    ws.plot_choice.setCurrentIndex(0)
+    assert ws.plot.cursors[0].value() == s.time_of(9)
     # Space plays (the frame advances on the timer) and pauses
     qtbot.keyClick(v, Qt.Key.Key_Space)
     assert ws.playing

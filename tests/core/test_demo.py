@@ -11,7 +11,7 @@ import pytest
 from core.demo import generate_corpus, render_video
 from core.demo.coarticulation import articulate
 from core.demo.face import FaceGeometry
-from core.demo.speech import Lexicon, espeak_available, espeak_phonemes, match_events
+from core.demo.speech import Lexicon, espeak_available, espeak_phonemes, match_events, speak
 from core.errors import BadInput
 from core.features import features_from_markers
 from core.importers.csvio import read_features_csv, read_markers_csv
@@ -262,15 +262,13 @@ def test_audio_agrees_with_the_textgrid(demo_corpus):
 
 @pytest.mark.skipif(not espeak_available(), reason="espeak-ng is not installed")
 def test_espeak_speaks_every_lexicon_entry_as_written():
-    from core.demo.speech import _engine
-    eng = _engine()
-    for entries in Lexicon.default().classes.values():
-        for words in entries:
-            _, events = eng.speak(espeak_phonemes(tuple(words)), "en-us", 170, 50)
-            expected = [p for w in words for p in w.phones]
-            marks = match_events(expected, events)
-            assert marks is not None, f"espeak-ng does not say {[w.text for w in words]} as written"
-            assert all(b > a for a, b in zip(marks, marks[1:]))
+    entries = [tuple(words) for e in Lexicon.default().classes.values() for words in e]
+    _, spoken = speak([espeak_phonemes(words) for words in entries])
+    for words, (_, events) in zip(entries, spoken):
+        expected = [p for w in words for p in w.phones]
+        marks = match_events(expected, events)
+        assert marks is not None, f"espeak-ng does not say {[w.text for w in words]} as written"
+        assert all(b > a for a, b in zip(marks, marks[1:]))
 
 
 def test_without_audio_the_duration_model_times_the_phones(tmp_path):
