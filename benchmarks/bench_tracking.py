@@ -4,8 +4,10 @@ Builds two long test videos in a temporary folder: 640x480 from the vtl-speaker-
 demo generator when ../shared is absent) and 1280x720 from the demo generator
 (`core.demo.generate_corpus(size=(1280, 720))`), each the concatenation of several utterances.
 For each it times (best of `--repeats`, alternating) a plain `cv2.VideoCapture.read()` loop and
-`core.tracking.track_video`, and prints frames, ms/frame, the ratio (target <= 2.0) and the
-real-time factor (target >= 10x at 640x480).
+`core.tracking.track_video`, both with one OpenCV thread and one FFmpeg decoding thread, and
+prints frames, ms/frame, the ratio (target <= 2.0) and the real-time factor (target >= 10x at
+640x480). The main figures are CPU time of this process (other work on a shared machine inflates
+wall time unevenly); wall-clock figures are printed beside them.
 
     .venv/bin/python benchmarks/bench_tracking.py [--frames 600] [--repeats 3] [--keep DIR]
 """
@@ -30,6 +32,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from core.tracking import track_video  # noqa: E402
+from core.tracking.video import VideoReader  # noqa: E402
 
 VTL = REPO.parent / "shared" / "corpus" / "vtl-speaker-a"
 
@@ -66,9 +69,10 @@ def demo_clips(folder: Path, size: tuple[int, int], n_utt: int) -> list[Path]:
     return [folder / f"{i}.mp4" for i in ids]
 
 
-def decode_only(path: Path) -> tuple[float, int]:
-    t = time.perf_counter()
-    cap = cv2.VideoCapture(str(path))
+def decode_only(path: Path) -> tuple[float, float, int]:
+    """(CPU s, wall s, frames) of a plain read loop, one decoding thread."""
+    c, t = time.process_time(), time.perf_counter()
+    cap = cv2.VideoCapture(str(path), cv2.CAP_ANY, [cv2.CAP_PROP_N_THREADS, 1])
     n = 0
     while True:
         ok, _ = cap.read()
@@ -76,36 +80,45 @@ def decode_only(path: Path) -> tuple[float, int]:
             break
         n += 1
     cap.release()
-    return time.perf_counter() - t, n
+    return time.process_time() - c, time.perf_counter() - t, n
 
 
-def tracking(path: Path) -> tuple[float, int, dict]:
-    t = time.perf_counter()
+def tracking(path: Path) -> tuple[float, float, int, dict]:
+    """(CPU s, wall s, frames, flags) of track_video, one decoding thread."""
+    c, t = time.process_time(), time.perf_counter()
     res = track_video(path)
-    return time.perf_counter() - t, res.report.frames_read, res.report.flags_by_reason
+    return (time.process_time() - c, time.perf_counter() - t, res.report.frames_read,
+            res.report.flags_by_reason)
 
 
 def bench(path: Path, repeats: int) -> dict:
-    dec, trk = [], []
+    """Best of `repeats` alternating runs; CPU time (this process only) is the main figure,
+    because other work on a shared machine inflates wall time unevenly."""
+    dec, trk, dec_w, trk_w = [], [], [], []
     n_dec = n_trk = 0
     flags: dict = {}
     for _ in range(repeats):
-        s, n_dec = decode_only(path)
-        dec.append(s)
-        s, n_trk, flags = tracking(path)
-        trk.append(s)
+        c, w, n_dec = decode_only(path)
+        dec.append(c)
+        dec_w.append(w)
+        c, w, n_trk, flags = tracking(path)
+        trk.append(c)
+        trk_w.append(w)
     cap = cv2.VideoCapture(str(path))
     fps = cap.get(cv2.CAP_PROP_FPS) or 25.0
     size = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
     cap.release()
     d, t = min(dec), min(trk)
+    dw, tw = min(dec_w), min(trk_w)
     return {"file": str(path), "size": list(size), "frames": n_trk, "fps": fps,
             "decode_ms_per_frame": round(1000 * d / max(n_dec, 1), 3),
             "track_ms_per_frame": round(1000 * t / max(n_trk, 1), 3),
             "ratio_track_to_decode": round(t / d, 3),
             "realtime_factor": round(n_trk / fps / t, 1),
-            "decode_s": [round(x, 3) for x in dec], "track_s": [round(x, 3) for x in trk],
-            "flags_by_reason": flags}
+            "wall_ratio": round(tw / dw, 3), "wall_realtime_factor": round(n_trk / fps / tw, 1),
+            "decode_cpu_s": [round(x, 3) for x in dec], "track_cpu_s": [round(x, 3) for x in trk],
+            "decode_wall_s": [round(x, 3) for x in dec_w],
+            "track_wall_s": [round(x, 3) for x in trk_w], "flags_by_reason": flags}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -116,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args(argv)
     cv2.setNumThreads(1)                       # the one-core figure
+    VideoReader.decode_threads = 1
     work = a.keep or Path(tempfile.mkdtemp(prefix="bench-tracking-"))
     work.mkdir(parents=True, exist_ok=True)
     results = []
@@ -133,12 +147,15 @@ def main(argv: list[str] | None = None) -> int:
         r = bench(out, a.repeats)
         r["label"], r["source"] = label, src
         results.append(r)
+    print("CPU time of this process, one thread, best of "
+          f"{a.repeats} (wall-clock figures in brackets)")
     print(f"{'video':<10}{'source':<22}{'frames':>7}{'decode ms/f':>13}{'track ms/f':>12}"
-          f"{'ratio':>8}{'x realtime':>12}")
+          f"{'ratio':>8}{'x realtime':>12}{'[wall ratio':>13}{' x realtime]':>13}")
     for r in results:
         print(f"{r['label']:<10}{r['source']:<22}{r['frames']:>7}{r['decode_ms_per_frame']:>13.3f}"
               f"{r['track_ms_per_frame']:>12.3f}{r['ratio_track_to_decode']:>8.2f}"
-              f"{r['realtime_factor']:>12.1f}")
+              f"{r['realtime_factor']:>12.1f}{r['wall_ratio']:>13.2f}"
+              f"{r['wall_realtime_factor']:>13.1f}")
     ok_ratio = all(r["ratio_track_to_decode"] <= 2.0 for r in results)
     ok_rt = results[0]["realtime_factor"] >= 10.0
     print(f"targets: ratio <= 2.0 {'OK' if ok_ratio else 'MISSED'}; "

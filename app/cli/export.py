@@ -82,7 +82,10 @@ def _overrides(skmap, items: list[str]):
             raise BadInput(f"--set {item!r}: {rhs!r} is not a number") from None
         if not math.isfinite(value):
             raise BadInput(f"--set {item!r}: the value must be finite")
-        skmap = skmap.with_override(name, **{param: value})
+        try:
+            skmap = skmap.with_override(name, **{param: value})
+        except BadInput as exc:
+            raise BadInput(f"--set {item!r}: {exc.message}", hint=exc.hint) from None
     return skmap
 
 

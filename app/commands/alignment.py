@@ -117,3 +117,27 @@ class RelabelInterval(AlignmentCommand):
 
 class ReplaceAlignment(AlignmentCommand):
     """Replace the whole alignment: an imported TextGrid or an automatic alignment."""
+
+    def __init__(self, project, rec_id: str, old: Alignment | None, new: Alignment, text: str):
+        super().__init__(project, rec_id, old, new, text)
+
+
+class SetTranscript(QUndoCommand):
+    """Change a recording's transcript (what the automatic aligner aligns to)."""
+
+    def __init__(self, project, rec_id: str, text: str):
+        super().__init__(f"Transcript of {rec_id}")
+        self.project, self.rec_id = project, rec_id
+        self.old = project.recording(rec_id).transcript
+        self.new = " ".join(text.split())
+
+    def _set(self, text: str) -> None:
+        rec = self.project.recording(self.rec_id)
+        rec.transcript = text
+        self.project.update_recording(rec)
+
+    def redo(self) -> None:
+        self._set(self.new)
+
+    def undo(self) -> None:
+        self._set(self.old)

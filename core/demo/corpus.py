@@ -1,4 +1,4 @@
-"""Generate the demo corpus: TextGrids, marker/feature CSVs, marker video, audio, events, corpus.json."""
+"""Generate the demo corpus: TextGrids, marker/feature CSVs, video, audio, events, corpus.json."""
 from __future__ import annotations
 
 import json
@@ -193,8 +193,7 @@ def generate_corpus(out_dir, n_utterances: int = 8, seed: int = 0, size=(640, 48
         "seed": int(seed),
         "args": {"n_utterances": n, "seed": int(seed), "size": [w, h], "fps": float(fps),
                  "codec": codec, "with_audio": bool(with_audio)},
-        "audio": "espeak-ng (phone timing from its phoneme events)" if audio_on else
-                 ("none: espeak-ng not available" if with_audio else "none: not asked for"),
+        "audio": _audio_summary(entries, bool(with_audio), audio_on),
         "fps": float(fps), "frame_size": [w, h],
         "pixel_convention": "image pixels, origin top-left, y down, pixel centres at integer "
                             "coordinates (OpenCV); left = image-left lip corner",
@@ -215,6 +214,17 @@ def generate_corpus(out_dir, n_utterances: int = 8, seed: int = 0, size=(640, 48
     atomic_write_text(out / "corpus.json", json.dumps(meta, indent=1) + "\n")
     job.step(n, n, "demo corpus written")
     return ids
+
+
+def _audio_summary(entries: list[dict], wanted: bool, available: bool) -> str:
+    have = sum(e["audio"] is not None for e in entries)
+    if not wanted:
+        return "none: not asked for"
+    if not available:
+        return "none: espeak-ng not available"
+    if have == len(entries):
+        return "espeak-ng (phone timing from its phoneme events)"
+    return f"espeak-ng for {have} of {len(entries)} utterances (see their warnings)"
 
 
 def _write_utterance(out: Path, u: DemoUtterance, size: tuple[int, int], fps: float, codec: str,

@@ -1,4 +1,4 @@
-"""The headless demo pipeline (the README's main job): corpus → project → database → trees → report.
+"""The headless demo pipeline (the README's main job): corpus → project → database → report.
 
 Stages that need a module another part of VisemeLab provides (trees, evaluation, tracking) are
 skipped with a line in the report while that module is not available; a stage that fails is

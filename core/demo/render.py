@@ -8,6 +8,7 @@ centre of each drawn disc is the given position to well under 0.1 px.
 from __future__ import annotations
 
 import os
+from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
@@ -33,6 +34,7 @@ MOUTH = (40, 30, 48)
 TEETH = (178, 190, 200)        # light but well below the white of the markers
 CLOTH = (96, 62, 40)
 HAND = (86, 116, 168)
+NOISE_SD, NOISE_FRAMES = 2.0, 6
 FINGER = (4.0, 16.0, 4.5)      # mm: half-width, half-length, how far the tip reaches past the marker
 
 
@@ -49,26 +51,31 @@ def _ellipse(img: np.ndarray, centre: np.ndarray, axes, angle_deg: float, color)
     cv2.ellipse(img, _pt(centre), ax, angle_deg, 0, 360, color, -1, cv2.LINE_AA, SHIFT)
 
 
+@lru_cache(maxsize=2)
+def _light_and_noise(w: int, h: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+    """Lighting gain map (vignette, light from the left) and a bank of sensor-noise frames."""
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    cx, cy = 0.5 * w, 0.45 * h
+    r2 = ((xx - cx) / (0.8 * w)) ** 2 + ((yy - cy) / (0.8 * h)) ** 2
+    gain = np.clip(1.0 - 0.22 * r2 - 0.06 * (xx - cx) / w, 0.6, 1.0)
+    light = cv2.merge([(gain * 255).astype(np.uint8)] * 3)
+    rng = np.random.default_rng(12345)
+    bank = []
+    for _ in range(NOISE_FRAMES):
+        n = rng.standard_normal((h, w, 3), dtype=np.float32) * NOISE_SD
+        bank.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
+    return light, bank
+
+
 class _Painter:
     """Draws one frame of the face from its six marker positions."""
 
-    def __init__(self, size: tuple[int, int], seed: int, first: np.ndarray) -> None:
+    def __init__(self, size: tuple[int, int], first: np.ndarray) -> None:
         self.w, self.h = size
         self.geo = FaceGeometry.for_size(size)
         self.s = self.geo.px_per_mm
-        rng = np.random.default_rng(seed)
         self.background = self._background(first)
-        yy, xx = np.mgrid[0:self.h, 0:self.w].astype(np.float32)
-        cx, cy = first[MARKERS.index("nose")]
-        r2 = ((xx - cx) / (0.8 * self.w)) ** 2 + ((yy - cy) / (0.8 * self.h)) ** 2
-        gain = np.clip(1.0 - 0.22 * r2 - 0.06 * (xx - cx) / self.w, 0.6, 1.0)
-        self.light = cv2.merge([(gain * 255).astype(np.uint8)] * 3)
-        sigma = 2.0
-        self.noise = []
-        for _ in range(4):
-            n = rng.normal(0.0, sigma, (self.h, self.w, 3))
-            self.noise.append((np.clip(n, 0, 255).astype(np.uint8),
-                               np.clip(-n, 0, 255).astype(np.uint8)))
+        self.light, self.noise = _light_and_noise(self.w, self.h)
         self.blur = 0.45 * self.geo.scale + 0.25
 
     def _background(self, first: np.ndarray) -> np.ndarray:
@@ -192,8 +199,9 @@ def render_video(markers_xy: np.ndarray, size: tuple[int, int], fps: float, path
                  codec: Codec = "MJPG", seed: int = 0, events: dict | None = None) -> dict:
     """Render (F, 6, 2) marker positions (MARKERS order, px) as a face video; returns file info.
 
-    `events` (as in `<id>.events.json`): `occlusions` [{marker, frames, angle}] draw a finger over
-    a marker on those frames (angle: radians from straight down to where the hand is), `flicker` [{frames, gain}] scales the brightness.
+    `events` (as in `<id>.events.json`): `occlusions` [{marker, frames, angle}] draw a finger
+    over a marker on those frames (angle: radians from straight down to where the hand is);
+    `flicker` [{frames, gain}] scales the brightness.
     """
     xy = np.asarray(markers_xy, dtype=np.float64)
     if xy.ndim != 3 or xy.shape[1:] != (len(MARKERS), 2) or len(xy) == 0:
@@ -213,7 +221,7 @@ def render_video(markers_xy: np.ndarray, size: tuple[int, int], fps: float, path
     for ev in (events or {}).get("flicker", []):
         for f in ev["frames"]:
             flick[int(f)] = float(ev["gain"])
-    painter = _Painter((w, h), seed, xy[0])
+    painter = _Painter((w, h), xy[0])
     rng = np.random.default_rng([seed, 7])
     path.parent.mkdir(parents=True, exist_ok=True)
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*codec), float(fps), (w, h))

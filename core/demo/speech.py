@@ -1,4 +1,4 @@
-"""Demo speech: sentences from the built-in lexicon, phone timing (espeak-ng or a duration model), audio.
+"""Demo speech: sentences from the built-in lexicon, phone timing (espeak-ng or a model), audio.
 
 With espeak-ng's shared library present, the sentence is spoken from its X-SAMPA phones (espeak's
 phoneme input mode) and the phone boundaries are espeak's own phoneme events, so the TextGrid and
@@ -150,8 +150,8 @@ def phone_class(phone: str) -> str:
     return table[phone]["class"]
 
 
-def _tiers_from_ms(sentence: Sentence, bounds: list[list[tuple[int, int]]], lead: int,
-                   pauses: list[int], total: int) -> tuple[list[Interval], list[Interval]]:
+def _tiers_from_ms(sentence: Sentence, bounds: list[list[tuple[int, int]]], total: int
+                   ) -> tuple[list[Interval], list[Interval]]:
     """Phones and words tiers from per-phrase (start_ms, end_ms) phone bounds (already offset)."""
     phones: list[Interval] = []
     words: list[Interval] = []
@@ -184,12 +184,9 @@ def duration_plan(sentence: Sentence, rng: np.random.Generator, lead: float = 0.
     rate = float(rng.uniform(0.85, 1.15))
     bounds = []
     t = int(round(lead * 1000))
-    pauses = []
     for k, phrase in enumerate(sentence.phrases):
         if k:
-            p = int(round(pause * 1000))
-            pauses.append(p)
-            t += p
+            t += int(round(pause * 1000))
         pb = []
         for wi, w in enumerate(phrase):
             final = wi == len(phrase) - 1
@@ -206,7 +203,7 @@ def duration_plan(sentence: Sentence, rng: np.random.Generator, lead: float = 0.
                 t += d
         bounds.append(pb)
     total = t + int(round(trail * 1000))
-    phones, words = _tiers_from_ms(sentence, bounds, 0, pauses, total)
+    phones, words = _tiers_from_ms(sentence, bounds, total)
     return SpeechPlan(sentence.text, phones, words, total / 1000)
 
 
@@ -299,8 +296,8 @@ def _speech_events(events: list[tuple[str, int]]) -> list[list] | None:
             cuts = np.cumsum([0.0] + [1.0 / len(label)] * len(label))
             if len(label) == 2:
                 cuts = np.array([0.0, 0.6, 1.0])
-            for j, lab in enumerate(label):
-                out.append([lab, a + int(round(cuts[j] * (b - a))), a + int(round(cuts[j + 1] * (b - a)))])
+            edges = [a + int(round(c * (b - a))) for c in cuts]
+            out.extend([lab, edges[j], edges[j + 1]] for j, lab in enumerate(label))
         else:
             out.append([label, a, b])
     # espeak realises some phones (final l, r before a consonant) inside the vowel before them,
@@ -346,10 +343,19 @@ def match_events(expected: list[str], events: list[tuple[str, int]]) -> list[int
 
 
 def _resample(audio: np.ndarray, rate: int) -> np.ndarray:
-    from scipy.signal import resample_poly
-    from math import gcd
-    g = gcd(SAMPLE_RATE, rate)
-    return resample_poly(audio.astype(np.float64), SAMPLE_RATE // g, rate // g)
+    """Band-limited resampling to SAMPLE_RATE through the FFT (zero-padded against wrap-around)."""
+    x = np.asarray(audio, dtype=np.float64)
+    if rate == SAMPLE_RATE or x.size == 0:
+        return x
+    pad = 256
+    xp = np.concatenate([np.zeros(pad), x, np.zeros(pad)])
+    n_in = len(xp)
+    n_out = int(round(n_in * SAMPLE_RATE / rate))
+    spec = np.fft.rfft(xp)
+    keep = min(len(spec), n_out // 2 + 1)
+    y = np.fft.irfft(spec[:keep], n_out) * (n_out / n_in)
+    off = int(round(pad * SAMPLE_RATE / rate))
+    return y[off:off + int(round(len(x) * SAMPLE_RATE / rate))]
 
 
 def espeak_plan(sentence: Sentence, rng: np.random.Generator, lead: float = 0.25,
@@ -365,11 +371,9 @@ def espeak_plan(sentence: Sentence, rng: np.random.Generator, lead: float = 0.25
     pieces = [np.zeros(int(round(lead * 1000)) * ms16)]
     t = int(round(lead * 1000))
     bounds = []
-    pauses = []
     for k, phrase in enumerate(sentence.phrases):
         if k:
             p = int(round(pause * 1000))
-            pauses.append(p)
             pieces.append(np.zeros(p * ms16))
             t += p
         audio, events = spoken[k]
@@ -394,7 +398,7 @@ def espeak_plan(sentence: Sentence, rng: np.random.Generator, lead: float = 0.25
     peak = float(np.max(np.abs(wav))) if wav.size else 0.0
     gain = 0.7 * 32767 / peak if peak > 0 else 1.0
     wav16 = np.clip(np.round(wav * gain), -32768, 32767).astype(np.int16)
-    phones, words = _tiers_from_ms(sentence, bounds, 0, pauses, total)
+    phones, words = _tiers_from_ms(sentence, bounds, total)
     return SpeechPlan(sentence.text, phones, words, total / 1000, audio=wav16, timing="espeak-ng")
 
 
@@ -411,7 +415,13 @@ def plan_utterance(rng: np.random.Generator, with_audio: bool = True, fps: float
     for _ in range(tries):
         sentence = make_sentence(rng)
         sub = np.random.default_rng(rng.integers(2 ** 63))
-        plan = espeak_plan(sentence, sub, lead, trail, pause) if with_audio else None
+        plan = None
+        if with_audio:
+            try:
+                plan = espeak_plan(sentence, sub, lead, trail, pause)
+            except BadInput as exc:  # espeak-ng is broken: time the phones by the model
+                warnings.append(f"{exc}; no audio for this utterance")
+                with_audio = False
         if plan is None and with_audio and espeak_available():
             warnings.append(f"espeak-ng spoke other phones for {sentence.text!r}; sentence redrawn")
             continue

@@ -68,7 +68,7 @@ def resample(track: FeatureTrack, times: np.ndarray) -> FeatureTrack:
     f = np.clip((t - t0[i]) / (t0[i + 1] - t0[i]), 0.0, 1.0)[:, None]
     out = v[i] * (1.0 - f) + v[i + 1] * f
     # exactly on a sample: take it as is, even when its neighbour is missing
-    out = np.where(f == 0.0, v[i], np.where(f == 1.0, v[i + 1], out))
+    out = np.where(f < 1e-9, v[i], np.where(f > 1.0 - 1e-9, v[i + 1], out))
     return FeatureTrack(track.channels, t, out)
 
 

@@ -125,7 +125,7 @@ class ShapeKeyMap:
             for c in k.weights:
                 if c not in have:
                     raise BadInput(f"shape key {k.name!r} is driven by channel {c!r}, which "
-                                   f"{what} does not have", file=file, where=f"key {k.name}",
+                                   f"{what} lacks", file=file, where=f"key {k.name}",
                                    hint=f"channels available: {', '.join(available) or '(none)'}")
 
     def apply(self, track: FeatureTrack) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -373,7 +373,7 @@ def _fit_one(key: ShapeKey, rest: float, hi: float, high: float) -> tuple[ShapeK
     span = hi - rest
     tiny = 1e-9 * (1.0 + abs(rest) + abs(hi))
     ov = set(key.override)
-    hint = f"set its scale and offset by hand (override) or check the channel mix"
+    hint = "set its scale and offset by hand (override) or check the channel mix"
     if "scale" in ov and "offset" in ov:
         return replace(key), ()
     if "scale" in ov:

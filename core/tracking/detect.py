@@ -9,6 +9,7 @@ the surround (background-subtracted), computed for all candidates at once.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -104,6 +105,53 @@ def detect(frame: np.ndarray, roi: Box | None = None,
     return detect_gray(to_gray(frame[y0:y1, x0:x1]), (x0, y0), params)
 
 
+def components(gray: np.ndarray, params: DetectParams,
+               pts: list[tuple[float, float, float]] | None = None
+               ) -> tuple[list[tuple], list[int]]:
+    """Bright blobs of a grey crop as plain lists (crop coordinates), and the candidate indices.
+
+    Each blob is (x, y, area, fill, x0, y0, x1, y1) with the component's own centroid; the
+    candidates pass the size and shape filters and, when `pts` [(x, y, reach^2)] is given, lie
+    within reach of one of those points. Plain Python, because a frame has a few dozen blobs at
+    most and numpy's per-call cost would dominate.
+    """
+    bw = cv2.adaptiveThreshold(gray, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY,
+                               params.block, -params.threshold)
+    # opening drops the one-pixel rims that the local mean leaves along dark edges (mouth
+    # corners), which would otherwise join a corner marker into an elongated blob
+    bw = cv2.morphologyEx(bw, cv2.MORPH_OPEN, _OPEN_KERNEL)
+    n, _, stats, cents = cv2.connectedComponentsWithStats(bw, connectivity=8, ltype=cv2.CV_16U)
+    if n <= 1:
+        return [], []
+    r = params.radius
+    if params.unknown_size:
+        amin, amax, bmax = 6.0, 300.0, 24
+    else:
+        disc = math.pi * r * r
+        amin, amax, bmax = params.min_area_frac * disc, params.max_area_frac * disc, 2.9 * r + 2
+    aspect, min_fill = params.max_aspect, params.min_fill
+    rows: list[tuple] = []
+    cand: list[int] = []
+    for (bx, by, w, h, a), (x, y) in zip(stats[1:].tolist(), cents[1:].tolist()):
+        if a < 3:                           # one- and two-pixel specks are noise
+            continue
+        fill = a / (w * h)
+        if w > h:
+            big, small = w, h
+        else:
+            big, small = h, w
+        if amin <= a <= amax and big <= bmax and big <= aspect * small and fill >= min_fill:
+            if pts is None:
+                cand.append(len(rows))
+            else:
+                for px, py, l2 in pts:
+                    if (x - px) * (x - px) + (y - py) * (y - py) <= l2:
+                        cand.append(len(rows))
+                        break
+        rows.append((x, y, float(a), fill, bx, by, bx + w, by + h))
+    return rows, cand
+
+
 def detect_gray(gray: np.ndarray, origin: tuple[int, int],
                 params: DetectParams = DetectParams(), near: np.ndarray | None = None,
                 reach: np.ndarray | float | None = None) -> Detections:
@@ -118,59 +166,37 @@ def detect_gray(gray: np.ndarray, origin: tuple[int, int],
     roi = (ox, oy, ox + gw, oy + gh)
     if gh < 8 or gw < 8:
         return _empty(roi)
-    bw = cv2.adaptiveThreshold(gray, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY,
-                               params.block, -params.threshold)
-    # opening drops the one-pixel rims that the local mean leaves along dark edges (mouth
-    # corners), which would otherwise join a corner marker into an elongated blob
-    bw = cv2.morphologyEx(bw, cv2.MORPH_OPEN, _OPEN_KERNEL)
-    n, _, stats, cents = cv2.connectedComponentsWithStats(bw, connectivity=8, ltype=cv2.CV_16U)
-    if n <= 1:
-        return _empty(roi)
-    keep = np.flatnonzero(stats[1:, 4] >= 3) + 1          # one- and two-pixel specks are noise
-    if len(keep) == 0:
-        return _empty(roi)
-    stats = stats[keep]
-    xy = cents[keep]
-    area = stats[:, 4].astype(np.float64)
-    bwid = stats[:, 2]
-    bhei = stats[:, 3]
-    big = np.maximum(bwid, bhei)
     r = params.radius
-    fill = area / (bwid * bhei)
-    if params.unknown_size:
-        shape_ok = (area >= 6) & (area <= 300) & (big <= 24)
-    else:
-        disc = np.pi * r * r
-        shape_ok = ((area >= params.min_area_frac * disc) & (area <= params.max_area_frac * disc)
-                    & (big <= 2.9 * r + 2))
-    shape_ok &= (big <= params.max_aspect * np.minimum(bwid, bhei)) & (fill >= params.min_fill)
+    pts = None
     if near is not None and len(near):
-        px = np.asarray(near, dtype=np.float64)
-        d2 = ((xy[:, None, 0] + ox - px[None, :, 0]) ** 2
-              + (xy[:, None, 1] + oy - px[None, :, 1]) ** 2)
-        lim = np.asarray(reach, dtype=np.float64) + r
-        shape_ok &= (d2 <= lim * lim).any(axis=1)
-    contrast = np.zeros(len(area))
-    shift = np.zeros(len(area))
-    k = np.flatnonzero(shape_ok)
-    if len(k):
+        lim = np.broadcast_to(np.asarray(reach, dtype=np.float64) + r, (len(near),))
+        pts = [(px - ox, py - oy, li * li) for (px, py), li in zip(np.asarray(near).tolist(),
+                                                                    lim.tolist())]
+    rows, k = components(gray, params, pts)
+    if not rows:
+        return _empty(roi)
+    xy = np.array([row[:2] for row in rows], dtype=np.float64)
+    area = np.array([row[2] for row in rows])
+    contrast = np.zeros(len(rows))
+    shift = np.zeros(len(rows))
+    marker_like = np.zeros(len(rows), bool)
+    if k:
         win = 4 if params.unknown_size else params.window
-        cx, cy, height, ok, sh = refine(gray, xy[k, 0], xy[k, 1], win)
+        cx, cy, height, ok, sh = centroids(gray, xy[k, 0], xy[k, 1], win, True)
         xy[k, 0] = cx
         xy[k, 1] = cy
         contrast[k] = height
         shift[k] = sh
-        shape_ok[k] = ok & (height >= params.min_contrast)
+        marker_like[k] = ok & (height >= params.min_contrast)
         if len(k) > 1:
-            _dedupe(xy, area, shape_ok, r)
+            _dedupe(xy, area, marker_like, r)
     xy[:, 0] += ox
     xy[:, 1] += oy
-    boxes = stats[:, :4].copy()
-    boxes[:, 2] += boxes[:, 0] + ox
-    boxes[:, 3] += boxes[:, 1] + oy
-    boxes[:, 0] += ox
-    boxes[:, 1] += oy
-    return Detections(xy, area, contrast, fill / (np.pi / 4), shape_ok, boxes, roi, shift)
+    boxes = np.array([row[4:8] for row in rows], dtype=np.intp)
+    boxes[:, [0, 2]] += ox
+    boxes[:, [1, 3]] += oy
+    roundness = np.array([row[3] for row in rows]) / (math.pi / 4)
+    return Detections(xy, area, contrast, roundness, marker_like, boxes, roi, shift)
 
 
 def _empty(roi: Box) -> Detections:
@@ -180,14 +206,16 @@ def _empty(roi: Box) -> Detections:
 
 def _dedupe(xy: np.ndarray, area: np.ndarray, marker_like: np.ndarray, r: float) -> None:
     """Candidates that refined onto the same spot (fragments of one blob): keep the largest."""
-    k = np.flatnonzero(marker_like)
+    k = np.flatnonzero(marker_like).tolist()
     if len(k) < 2:
         return
-    d = np.hypot(xy[k, 0][:, None] - xy[k, 0][None], xy[k, 1][:, None] - xy[k, 1][None])
-    np.fill_diagonal(d, np.inf)
-    for a, b in np.argwhere(d < max(r, 2.0)):
-        if a < b and marker_like[k[a]] and marker_like[k[b]]:
-            marker_like[k[a] if area[k[a]] < area[k[b]] else k[b]] = False
+    p = xy[k].tolist()
+    a = area[k].tolist()
+    lim = max(r, 2.0) ** 2
+    for u in range(len(k)):
+        for v in range(u + 1, len(k)):
+            if (p[u][0] - p[v][0]) ** 2 + (p[u][1] - p[v][1]) ** 2 < lim:
+                marker_like[k[u] if a[u] < a[v] else k[v]] = False
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from itertools import combinations
 
@@ -177,59 +178,84 @@ def snap_init(xy: np.ndarray, det: Detections, frame: np.ndarray, win: int,
 
 
 class KalmanCV:
-    """Constant-velocity Kalman filters for M points at once (x and y share one covariance).
+    """Constant-velocity Kalman filters for M points (x and y share one covariance).
 
     `damping` < 1 makes the velocity decay between frames (F = [[1, d], [0, d]]): speech motion at
-    video rates reverses often, and a damped prediction overshoots less. The shared covariance
-    is kept as three (M,) arrays p00, p01, p11 (position, cross, velocity).
+    video rates reverses often, and a damped prediction overshoots less. Six points per frame:
+    the state is kept in plain lists (position, velocity, covariance p00, p01, p11 per point),
+    which is several times quicker than numpy on arrays this small.
     """
 
-    def __init__(self, xy: np.ndarray, accel_sigma: float = 3.0, meas_sigma: float = 0.25,
+    def __init__(self, xy, accel_sigma: float = 3.0, meas_sigma: float = 0.25,
                  init_vel_sigma: float = 3.0, damping: float = 0.5) -> None:
-        m = len(xy)
+        pts = np.asarray(xy, dtype=np.float64).tolist()
+        m = len(pts)
         self.d = float(damping)
-        self.pos = np.array(xy, dtype=np.float64)
-        self.vel = np.zeros((m, 2))
+        self.x = [p[0] for p in pts]
+        self.y = [p[1] for p in pts]
+        self.vx = [0.0] * m
+        self.vy = [0.0] * m
         self.R = meas_sigma ** 2
-        self.p00 = np.full(m, self.R)
-        self.p01 = np.zeros(m)
-        self.p11 = np.full(m, init_vel_sigma ** 2)
+        self.p00 = [self.R] * m
+        self.p01 = [0.0] * m
+        self.p11 = [init_vel_sigma ** 2] * m
         q = accel_sigma ** 2
         self.q00, self.q01, self.q11 = 0.25 * q, 0.5 * q, q
 
-    def predict(self) -> np.ndarray:
-        """Advance one frame; returns the predicted positions (M, 2)."""
+    @property
+    def pos(self) -> np.ndarray:
+        """(M, 2) current positions."""
+        return np.column_stack([self.x, self.y])
+
+    @property
+    def vel(self) -> np.ndarray:
+        """(M, 2) current velocities, px/frame."""
+        return np.column_stack([self.vx, self.vy])
+
+    def predict(self) -> list[tuple[float, float]]:
+        """Advance one frame; returns the predicted positions."""
         d = self.d
-        self.vel *= d
-        self.pos += self.vel
-        dd11 = (d * d) * self.p11
-        self.p00 = self.p00 + (2 * d) * self.p01 + dd11 + self.q00
-        self.p01 = d * self.p01 + dd11 + self.q01
-        self.p11 = dd11 + self.q11
-        return self.pos
+        dd = d * d
+        for i in range(len(self.x)):
+            self.vx[i] *= d
+            self.vy[i] *= d
+            self.x[i] += self.vx[i]
+            self.y[i] += self.vy[i]
+            p11 = dd * self.p11[i]
+            self.p00[i] += 2 * d * self.p01[i] + p11 + self.q00
+            self.p01[i] = d * self.p01[i] + p11 + self.q01
+            self.p11[i] = p11 + self.q11
+        return list(zip(self.x, self.y))
 
-    def sigma(self) -> np.ndarray:
-        """(M,) innovation standard deviation of each point, px."""
-        return np.sqrt(self.p00 + self.R)
+    def sigma(self) -> list[float]:
+        """Innovation standard deviation of each point, px."""
+        return [math.sqrt(p + self.R) for p in self.p00]
 
-    def update(self, mask: np.ndarray, z: np.ndarray) -> None:
-        """Correct the points in `mask` with measurements z (M, 2) (rows outside mask ignored)."""
-        w = np.asarray(mask, dtype=np.float64)
-        s = self.p00 + self.R
-        k0 = w * self.p00 / s
-        k1 = w * self.p01 / s
-        nu = np.where(w[:, None] > 0, z - self.pos, 0.0)
-        self.pos += k0[:, None] * nu
-        self.vel += k1[:, None] * nu
-        p01 = self.p01
-        self.p11 = self.p11 - k1 * p01
-        self.p01 = (1 - k0) * p01
-        self.p00 = (1 - k0) * self.p00
+    def update(self, i: int, zx: float, zy: float) -> None:
+        """Correct point i with a measured position."""
+        s = self.p00[i] + self.R
+        k0 = self.p00[i] / s
+        k1 = self.p01[i] / s
+        nx = zx - self.x[i]
+        ny = zy - self.y[i]
+        self.x[i] += k0 * nx
+        self.y[i] += k0 * ny
+        self.vx[i] += k1 * nx
+        self.vy[i] += k1 * ny
+        p01 = self.p01[i]
+        self.p11[i] -= k1 * p01
+        self.p01[i] = (1 - k0) * p01
+        self.p00[i] = (1 - k0) * self.p00[i]
+
+    def damp(self, i: int, factor: float) -> None:
+        """Slow point i down (it was not seen: stop it drifting away)."""
+        self.vx[i] *= factor
+        self.vy[i] *= factor
 
     def reset(self, i: int, xy, vel=None, vel_sigma: float = 3.0) -> None:
         """Put point i at xy (a correction), optionally with a velocity."""
-        self.pos[i] = xy
-        self.vel[i] = (0.0, 0.0) if vel is None else vel
+        self.x[i], self.y[i] = float(xy[0]), float(xy[1])
+        self.vx[i], self.vy[i] = (0.0, 0.0) if vel is None else (float(vel[0]), float(vel[1]))
         self.p00[i] = self.R
         self.p01[i] = 0.0
         self.p11[i] = vel_sigma ** 2

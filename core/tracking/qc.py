@@ -35,14 +35,15 @@ class QCParams:
 
 
 def geometry_problems(xy: np.ndarray, ref_width: float, p: QCParams) -> list[int]:
-    """Markers of one frame (6, 2) involved in a layout violation (corner/vertical order, width).
+    """Markers of one frame (6, 2; array or list) in a layout violation (order, mouth width).
 
     NaN positions are skipped.
     """
     if not (ref_width > 0 and math.isfinite(ref_width)):
         return []
     tol = p.order_margin_frac * ref_width
-    (nx, ny), (cx, cy), (tx, ty), (bx, by), (lx, ly), (rx, ry) = xy.tolist()
+    pts = xy.tolist() if isinstance(xy, np.ndarray) else xy
+    (nx, ny), (cx, cy), (tx, ty), (bx, by), (lx, ly), (rx, ry) = pts
     bad: set[int] = set()
     # comparisons with NaN are False, so each check is written as "violated if"
     if ny >= ty:

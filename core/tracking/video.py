@@ -34,6 +34,9 @@ class VideoReader:
     unreadable frame index, or None) and `stop_reason`.
     """
 
+    decode_threads: int | None = None
+    """FFmpeg decoding threads for new readers (None: OpenCV's default, one per core)."""
+
     def __init__(self, path: str | Path, cache_size: int = 16) -> None:
         self.path = Path(path)
         if not self.path.exists():
@@ -43,7 +46,7 @@ class VideoReader:
         if self.path.stat().st_size == 0:
             raise BadInput("video file is empty (0 bytes)", file=str(self.path),
                            hint="re-export or re-copy the recording")
-        self._cap = cv2.VideoCapture(str(self.path))
+        self._cap = self._open()
         if not self._cap.isOpened():
             raise BadInput("cannot open as a video (unknown format, or a truncated file "
                            "without its index)", file=str(self.path),
@@ -171,6 +174,12 @@ class VideoReader:
         return self.n_frames
 
     # ----- internals --------------------------------------------------------------------------
+    def _open(self) -> cv2.VideoCapture:
+        if self.decode_threads:
+            return cv2.VideoCapture(str(self.path), cv2.CAP_ANY,
+                                    [cv2.CAP_PROP_N_THREADS, int(self.decode_threads)])
+        return cv2.VideoCapture(str(self.path))
+
     def _remember(self, i: int, img: np.ndarray) -> None:
         if self.cache_size <= 0:
             return
@@ -246,7 +255,7 @@ class VideoReader:
             return self._grab_forward(i)
         # last resort: reopen and grab every frame from the start
         self._cap.release()
-        self._cap = cv2.VideoCapture(str(self.path))
+        self._cap = self._open()
         self._cur = -1
         return self._grab_forward(i)
 

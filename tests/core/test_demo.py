@@ -1,4 +1,4 @@
-"""The demo corpus generator: determinism, markers = video, lip closure, tiers, features, 720p, audio."""
+"""The demo corpus generator: determinism, markers = video, lip closure, tiers, features, audio."""
 from __future__ import annotations
 
 import json

@@ -75,17 +75,25 @@ def small_utts(small_corpus):
 
 
 def test_pruning_equals_training_at_the_higher_threshold(small_utts):
-    from core.experiments.pruning import prune_model
+    from core.experiments.pruning import ThresholdView, prune_model
+    from core.experiments.runner import view_leaves
     from core.trees import TreeParams, train
-    data = prepare(small_utts)
-    for alg in ("md-cart", "ss-cart"):
+    data = prepare(small_utts[:10])
+    thresholds = (0.0, 0.002, 0.01, 0.05)
+    tri = data.db.triphones() + [("sil", "O:", "sil"), ("p", "u:", "t")]
+    for alg in ("md-cart", "km-cart", "ss-cart"):
         low = train(data.db, alg, TreeParams(2, 0.0))
-        for thr in (0.002, 0.01, 0.05):
+        view = ThresholdView(low, thresholds)
+        every = view.predict_all(tri)
+        for k, thr in enumerate(thresholds):
             direct = train(data.db, alg, TreeParams(2, thr))
             pruned = prune_model(low, thr)
-            tri = data.db.triphones() + [("sil", "O:", "sil"), ("p", "u:", "t")]
             np.testing.assert_array_equal(pruned.predict(tri), direct.predict(tri))
-            assert [len(t.leaves) for t in pruned.trees] == [len(t.leaves) for t in direct.trees]
+            np.testing.assert_array_equal(every[k], direct.predict(tri))
+            leaves = [len(t.leaves) for t in direct.trees]
+            assert [len(t.leaves) for t in pruned.trees] == leaves
+            assert view_leaves(view, k) == pytest.approx(np.mean(leaves))
+        assert len(direct.trees[0].leaves) < len(low.trees[0].leaves)
 
 
 def test_results_do_not_depend_on_job_count(small_utts):
@@ -93,7 +101,7 @@ def test_results_do_not_depend_on_job_count(small_utts):
     split = make_split(data.ids, 0.1, 3, seed=0)
     tasks = [Task(("t", alg, k), alg, Settings(3, 0.005), tuple(split.without(k)),
                   tuple(split.subsets[k]), task_seed(0, alg, k), (("fold", k),))
-             for alg in ("md-cart", "km-cart", "dtr", "static") for k in range(2)]
+             for alg in ("md-cart", "ss-cart", "dtr", "static") for k in range(2)]
     one = run_tasks(data, tasks, jobs=1)
     two = run_tasks(data, list(reversed(tasks)), jobs=2)
     assert [r.task.key for r in one] == [r.task.key for r in two]
