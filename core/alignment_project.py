@@ -37,21 +37,28 @@ def align_recording(project, rec_id: str, pronunciations: dict[str, str] | None 
                          options=options)
 
 
-def align_project(project, pronunciations: dict[str, str] | None = None,
-                  job: Job | None = None) -> dict:
-    """Align the pending recordings; each success is stored at once, failures are reported."""
+def align_pending(project, pronunciations: dict[str, str] | None = None,
+                  job: Job | None = None) -> tuple[dict[str, Alignment], dict[str, str]]:
+    """Align the pending recordings without storing them: ({rec_id: alignment}, {rec_id: error})."""
     job = job or Job()
     todo = pending_recordings(project)
-    aligned: list[str] = []
+    done: dict[str, Alignment] = {}
     failed: dict[str, str] = {}
     for k, rec in enumerate(todo):
         job.step(k, len(todo), f"aligning {rec.id}")
         try:
-            alignment, _report = align_recording(project, rec.id, pronunciations)
+            done[rec.id] = align_recording(project, rec.id, pronunciations)[0]
         except BadInput as exc:
             failed[rec.id] = str(exc)
-            continue
-        project.save_alignment(rec.id, alignment)
-        aligned.append(rec.id)
     job.step(len(todo), len(todo), "alignment done")
-    return {"aligned": aligned, "failed": failed}
+    return done, failed
+
+
+def align_project(project, pronunciations: dict[str, str] | None = None,
+                  job: Job | None = None) -> dict:
+    """Align the pending recordings and store each success; failures are reported."""
+    done, failed = align_pending(project, pronunciations, job)
+    with project.transaction():
+        for rec_id, alignment in done.items():
+            project.save_alignment(rec_id, alignment)
+    return {"aligned": list(done), "failed": failed}

@@ -52,6 +52,11 @@ class TierItem(pg.GraphicsObject):
         p.setFont(self._font)
         fm = QFontMetrics(self._font)
         ivs = e.shown_intervals()
+        if not ivs and e.placeholder:
+            p.setPen(COLOURS["text_sil"])
+            p.drawText(QRectF(tr.map(QPointF(v0, 0)).x(), top,
+                              tr.map(QPointF(v1, 0)).x() - tr.map(QPointF(v0, 0)).x(),
+                              bottom - top), Qt.AlignmentFlag.AlignCenter, e.placeholder)
         for i, iv in enumerate(ivs):
             if iv.end < v0 or iv.start > v1:
                 continue
@@ -120,6 +125,7 @@ class TierEditor(TimePlot):
         self.snap_fn: Callable[[float], float] | None = None
         self.known_labels: frozenset[str] | None = None   # None: every label is fine
         self.hot_boundary: float | None = None
+        self.placeholder = ""                              # shown when there are no intervals
         self._drag: float | None = None       # boundary time at press
         self._staged: tuple[float, float] | None = None
         super().__init__(parent, view_box=_TierViewBox(lambda: self), height=height)

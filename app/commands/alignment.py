@@ -118,8 +118,9 @@ class RelabelInterval(AlignmentCommand):
 class ReplaceAlignment(AlignmentCommand):
     """Replace the whole alignment: an imported TextGrid or an automatic alignment."""
 
-    def __init__(self, project, rec_id: str, old: Alignment | None, new: Alignment, text: str):
-        super().__init__(project, rec_id, old, new, text)
+    def __init__(self, project, rec_id: str, old: Alignment | None, new: Alignment, text: str,
+                 parent: QUndoCommand | None = None):
+        super().__init__(project, rec_id, old, new, text, parent)
 
 
 class SetTranscript(QUndoCommand):

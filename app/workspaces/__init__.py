@@ -12,7 +12,7 @@ import importlib
 
 WORKSPACES: tuple[tuple[str, str], ...] = (
     ("tracking", "app.workspaces.tracking:TrackingWorkspace"),
-    # ("alignment", "app.workspaces.alignment:AlignmentWorkspace"),   # issue 6 adds this line
+    ("alignment", "app.workspaces.alignment:AlignmentWorkspace"),
 )
 
 

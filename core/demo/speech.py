@@ -22,8 +22,9 @@ import numpy as np
 
 from ..errors import BadInput
 from ..model import SILENCE, Interval
+from core.resources import resource_path
 
-RESOURCES = Path(__file__).resolve().parents[2] / "resources" / "demo"
+RESOURCES = resource_path("demo")
 SAMPLE_RATE = 16000
 """Sample rate (Hz) of the written audio."""
 

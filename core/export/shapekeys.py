@@ -25,10 +25,11 @@ from ..errors import BadInput
 from ..fileio import atomic_write_text
 from ..jobs import Job
 from ..model import CHANNELS, FeatureTrack, Interval, SILENCE, Utterance
+from core.resources import resource_path
 
 SCHEMA = "visemelab.shapekeys"
 VERSION = 1
-DEFAULT_MAP = Path(__file__).resolve().parents[2] / "resources" / "shapekeys" / "default.json"
+DEFAULT_MAP = resource_path("shapekeys", "default.json")
 PARAMS = ("scale", "offset")
 KEY_FIELDS = {"name", "weights", "scale", "offset", "clamp", "override", "doc", "fit"}
 TOP_FIELDS = {"schema", "version", "description", "fitted_from", "fit_settings", "keys"}

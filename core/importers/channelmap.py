@@ -10,8 +10,9 @@ import numpy as np
 
 from ..errors import BadInput
 from ..model import FeatureTrack
+from core.resources import resource_path
 
-MAP_DIR = Path(__file__).resolve().parents[2] / "resources" / "channel_maps"
+MAP_DIR = resource_path("channel_maps")
 
 
 @dataclass

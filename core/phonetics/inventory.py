@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import BadInput
+from core.resources import resource_path
 
-PHONES_DIR = Path(__file__).resolve().parents[2] / "resources" / "phones"
+PHONES_DIR = resource_path("phones")
 
 ATTRIBUTES: tuple[str, ...] = (
     "vowel", "consonant", "silence",

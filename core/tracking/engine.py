@@ -131,16 +131,22 @@ def _frames(reader: VideoReader, a: int, b: int, backward: bool) -> Iterator[tup
 
 def _write(track: MarkerTrack, f: int, res: StepResult, keep: np.ndarray | None = None) -> None:
     """Store one step's result in frame f, except the markers where keep is True."""
-    for i in range(len(track.markers)):
-        if keep is not None and keep[i]:
-            continue
-        track.xy[f, i] = res.xy[i]
-        track.status[f, i] = res.status[i]
-        track.conf[f, i] = res.conf[i]
+    if keep is None or not keep.any():
+        track.xy[f] = res.xy
+        track.status[f] = res.status
+        track.conf[f] = res.conf
+        todo = range(len(track.markers))
+    else:
+        todo = [i for i in range(len(track.markers)) if not keep[i]]
+        track.xy[f, todo] = res.xy[todo]
+        track.status[f, todo] = res.status[todo]
+        track.conf[f, todo] = res.conf[todo]
+    flags = track.flags
+    for i in todo:
         if res.reasons[i]:
-            track.flags[(f, i)] = list(res.reasons[i])
-        else:
-            track.flags.pop((f, i), None)
+            flags[(f, i)] = res.reasons[i]
+        elif (f, i) in flags:
+            del flags[(f, i)]
 
 
 def _run(tracker: Tracker, reader: VideoReader, track: MarkerTrack, a: int, b: int,

@@ -3,8 +3,10 @@
 `Tracker` holds the state between frames (Kalman filters, each marker's own blob size and
 contrast, the reference mouth width, the previous frame for optical flow). The engine drives it
 forwards or backwards over a video; corrected points are passed in as `fixed` and trusted.
-The step is written for speed (six points: plain Python for the small stuff, numpy and OpenCV
-on the ROI), because tracking must cost no more than decoding the video.
+
+Tracking must cost no more than decoding the video, so the step is written for speed: OpenCV and
+one vectorised centroid pass on the ROI, and plain Python for the six points (numpy's per-call
+cost on arrays of six would dominate).
 """
 from __future__ import annotations
 
@@ -12,15 +14,18 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from core.model import PointStatus
 
-from .detect import Detections, DetectParams, blob_shape, clip_box, detect_gray, refine, to_gray
+from .detect import DetectParams, blob_shape, centroids, clip_box, components, detect_gray, \
+    refine, to_gray
 from .identify import CHIN, LEFT, NOSE, RIGHT, KalmanCV, assign, flow_bridge
-from .qc import QCParams, geometry_problems, near_boxes
+from .qc import QCParams, geometry_problems
 
 _AUTO, _FLAGGED, _CORRECTED, _MISSING = (int(PointStatus.AUTO), int(PointStatus.FLAGGED),
                                          int(PointStatus.CORRECTED), int(PointStatus.MISSING))
+_NAN = float("nan")
 
 
 @dataclass(frozen=True)
@@ -32,7 +37,7 @@ class TrackParams:
     gate_sigma: float = 4.0          # gate = gate_sigma * innovation sigma, clipped to
     gate_min_frac: float = 0.2       # [min, max] x face scale (nose-chin distance at the start);
     gate_max_frac: float = 0.35      # speech moves the jaw up to ~0.12 of it in one frame
-    roi_margin: float = 6.0          # added around the predicted markers and their gates
+    roi_margin: float = 4.0          # added around the predicted markers and their gates
     ema: float = 0.05                # update rate of each marker's reference size and contrast
     max_gap: int = 12                # missing runs up to this long are interpolated after tracking
     max_init_frames: int = 50        # frames searched for the first clear layout
@@ -65,144 +70,186 @@ class Tracker:
         self.scale = max(float(np.hypot(*(xy0[CHIN] - xy0[NOSE]))), 8.0)
         self.kf = KalmanCV(xy0, accel_sigma=params.accel_sigma_frac * self.scale,
                            damping=params.damping)
-        self.last = xy0.copy()                        # last output position per marker
-        self.last_age = np.zeros(self.m)              # frames since `last` was set
+        self.last = xy0.tolist()                      # last output position per marker
+        self.last_age = [0] * self.m                  # frames since `last` was set
         w = float(np.hypot(*(xy0[RIGHT] - xy0[LEFT])))
         self.ref_width = float(ref_width) if ref_width else w
         self._widths: list[float] = [] if ref_width else [w]
         gray = to_gray(frame)
         half, contrast = blob_shape(gray, xy0[:, 0], xy0[:, 1], self.win)
         self.ref_halfarea = np.maximum(half, 1.0)     # area above half height (flow check)
-        self.ref_contrast = np.maximum(contrast, self.dp.min_contrast)
-        self.ref_area = np.full(self.m, np.pi * radius * radius)   # thresholded blob area
+        ref_contrast = np.maximum(contrast, self.dp.min_contrast)
+        ref_area = np.full(self.m, np.pi * radius * radius)   # thresholded blob area
         det = detect_gray(gray, (0, 0), self.dp)
         mk = np.flatnonzero(det.marker_like)
         if len(mk):
             match, _ = assign(xy0, np.full(self.m, max(2.0, radius)), det.xy[mk])
             ok = match >= 0
-            self.ref_area[ok] = det.area[mk[match[ok]]]
-            self.ref_contrast[ok] = det.contrast[mk[match[ok]]]
+            ref_area[ok] = det.area[mk[match[ok]]]
+            ref_contrast[ok] = det.contrast[mk[match[ok]]]
+        self.ref_area = ref_area.tolist()
+        self.ref_contrast = ref_contrast.tolist()
         self.prev_frame = frame
-        self.prev_xy = xy0.copy()
+        self.prev_xy = xy0.tolist()
         self._gmin = params.gate_min_frac * self.scale
         self._gmax = params.gate_max_frac * self.scale
 
     # ------------------------------------------------------------------------------------------
-    def gates(self) -> np.ndarray:
-        """(M,) gating radius of each marker for the next frame, px."""
-        g = self.p.gate_sigma * self.kf.sigma()
-        return np.minimum(np.maximum(g, self._gmin), self._gmax)
+    def gates(self) -> list[float]:
+        """Gating radius of each marker for the next frame, px."""
+        k, lo, hi = self.p.gate_sigma, self._gmin, self._gmax
+        return [min(max(k * s, lo), hi) for s in self.kf.sigma()]
 
     def step(self, frame: np.ndarray, fixed: dict[int, np.ndarray] | None = None) -> StepResult:
         """Track one new frame; `fixed` maps marker index to a trusted (corrected) position."""
         m = self.m
         win = self.win
+        r = self.radius
         q = self.p.qc
-        pred = self.kf.predict().copy()
+        pred = self.kf.predict()
         gate = self.gates()
         if fixed:
             for i, pos in fixed.items():
-                pred[i] = pos
-        # ROI around the predictions and their gates
-        reach = float(gate.max()) + self.p.roi_margin + 2 * win + 2
-        lo = pred.min(axis=0)
-        hi = pred.max(axis=0)
-        x0, y0, x1, y1 = clip_box((math.floor(lo[0] - reach), math.floor(lo[1] - reach),
-                                   math.ceil(hi[0] + reach) + 1, math.ceil(hi[1] + reach) + 1),
-                                  self.size)
+                pred[i] = (float(pos[0]), float(pos[1]))
+        # ROI: each prediction's gate, plus room for a candidate's centroid window
+        pad = r + win + 3 + self.p.roi_margin
+        x0 = math.floor(min(p[0] - g for p, g in zip(pred, gate)) - pad)
+        y0 = math.floor(min(p[1] - g for p, g in zip(pred, gate)) - pad)
+        x1 = math.ceil(max(p[0] + g for p, g in zip(pred, gate)) + pad) + 1
+        y1 = math.ceil(max(p[1] + g for p, g in zip(pred, gate)) + pad) + 1
+        x0, y0, x1, y1 = clip_box((x0, y0, x1, y1), self.size)
         gray = to_gray(frame[y0:y1, x0:x1])
-        det = detect_gray(gray, (x0, y0), self.dp, near=pred, reach=gate)
-        mk = np.flatnonzero(det.marker_like)
-        cand = det.xy[mk]
-        if fixed and len(cand):                      # a corrected point owns its blob
-            fx = np.array(list(fixed.values()))
-            dfix = np.hypot(cand[:, None, 0] - fx[None, :, 0], cand[:, None, 1] - fx[None, :, 1])
-            keep = dfix.min(axis=1) > max(2.0, self.radius)
-            mk, cand = mk[keep], cand[keep]
+        pts = [(px - x0, py - y0, (g + r) * (g + r)) for (px, py), g in zip(pred, gate)]
+        rows, cand = components(gray, self.dp, pts)
+        # sub-pixel centroids of the candidates (image coordinates)
+        cands: list[list[float]] = []       # [x, y, contrast, shift, row]
+        if cand:
+            cx, cy, hh, ok, sh = centroids(gray, [rows[j][0] for j in cand],
+                                           [rows[j][1] for j in cand], win, True)
+            min_c = self.dp.min_contrast
+            for x, y, h, o, s_, j in zip(cx.tolist(), cy.tolist(), hh.tolist(), ok.tolist(),
+                                         sh.tolist(), cand):
+                if o and h >= min_c:
+                    cands.append([x + x0, y + y0, h, s_, j])
+            if len(cands) > 1:
+                cands = _dedupe(cands, rows, max(r, 2.0))
+        if fixed and cands:                  # a corrected point owns its blob
+            lim = max(2.0, r) ** 2
+            cands = [c for c in cands if all((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 > lim
+                                             for p in fixed.values())]
         free = [i for i in range(m) if not fixed or i not in fixed]
-        match = [-1] * m
-        dist = [math.inf] * m
-        if free and len(cand):
-            fi = np.array(free)
-            mm, dd = assign(pred[fi], gate[fi], cand)
-            for j, i in enumerate(free):
-                match[i] = int(mm[j])
-                dist[i] = float(dd[j])
-        xy = np.full((m, 2), np.nan)
-        status = np.full(m, _AUTO, dtype=np.int8)
-        conf = np.zeros(m, dtype=np.float32)
-        reasons: list[list[str]] = [[] for _ in range(m)]
-        det_idx = [int(mk[match[i]]) if match[i] >= 0 else -1 for i in range(m)]
-        measured = [d >= 0 for d in det_idx]
-        meas_i = [i for i in range(m) if measured[i]]
-        if meas_i:
-            xy[meas_i] = det.xy[[det_idx[i] for i in meas_i]]
+        match, dist = _match(pred, gate, cands, free)
 
-        # markers without a detection: optical flow from the previous frame, then a local check
-        lost = [i for i in free if not measured[i]]
+        xy = [[_NAN, _NAN] for _ in range(m)]
+        status = [_AUTO] * m
+        conf = [0.0] * m
+        reasons: list[list[str]] = [[] for _ in range(m)]
+        for i in free:
+            j = match[i]
+            if j >= 0:
+                xy[i] = [cands[j][0], cands[j][1]]
+        lost = [i for i in free if match[i] < 0]
         bridged = [False] * m
         if lost:
             self._bridge(frame, lost, pred, gate, xy, bridged, reasons)
         if fixed:
             for i, pos in fixed.items():
-                xy[i] = pos
+                xy[i] = [float(pos[0]), float(pos[1])]
                 status[i] = _CORRECTED
                 conf[i] = 1.0
-        have = [measured[i] or bridged[i] for i in range(m)]
+        have = [match[i] >= 0 or bridged[i] for i in range(m)]
 
-        # quality checks
-        self._checks(det, mk, match, det_idx, pred, gate, xy, meas_i, have, free, reasons)
+        # ---- quality checks
+        used = set(j for j in match if j >= 0)
+        spare = [c for j, c in enumerate(cands) if j not in used]
+        for i in free:
+            if not have[i]:
+                continue
+            px, py = pred[i]
+            g2 = gate[i] * gate[i]
+            if any((c[0] - px) ** 2 + (c[1] - py) ** 2 <= g2 for c in spare):
+                reasons[i].append("extra_detection")
+            j = match[i]
+            if j < 0:
+                continue
+            c = cands[j]
+            row = rows[c[4]]
+            if c[2] < q.low_contrast * self.ref_contrast[i]:
+                reasons[i].append("low_contrast")
+            if row[2] < q.occlusion_area * self.ref_area[i]:          # partly covered
+                reasons[i].append("occlusion")
+            if c[3] > 2 * q.distractor_shift or (
+                    c[3] > q.distractor_shift and _box_near(rows, c[4], c[0] - x0, c[1] - y0,
+                                                            win + q.distractor_gap)):
+                reasons[i].append("distractor")     # teeth or a highlight pulls the centroid
+        limit = q.jump_frac * self.scale
+        for i in range(m):
+            if have[i]:
+                lx, ly = self.last[i]
+                if math.hypot(xy[i][0] - lx, xy[i][1] - ly) > limit * (1 + self.last_age[i]):
+                    reasons[i].append("jump")
+        for i in geometry_problems(xy, self.ref_width, q):
+            if have[i] and "geometry" not in reasons[i]:
+                reasons[i].append("geometry")
+
+        # ---- status and confidence
         for i in free:
             if not have[i]:
                 status[i] = _MISSING
-            elif reasons[i]:
+            elif bridged[i]:
                 status[i] = _FLAGGED
-        if meas_i:
-            k = np.array(meas_i)
-            di = np.array([det_idx[i] for i in meas_i])
-            c_ratio = np.minimum(det.contrast[di] / self.ref_contrast[k], 1.0)
-            a_ratio = np.minimum(det.area[di] / self.ref_area[k], 1.0)
-            d_ratio = np.minimum(np.array([dist[i] for i in meas_i]) / gate[k], 1.0)
-            c = np.sqrt(c_ratio * a_ratio) * (1.0 - 0.5 * d_ratio * d_ratio)
-            c[status[k] == _FLAGGED] *= 0.5
-            conf[k] = c
-        for i in range(m):
-            if bridged[i]:
                 conf[i] = 0.35
+            else:
+                c = cands[match[i]]
+                c_ratio = min(c[2] / self.ref_contrast[i], 1.0)
+                a_ratio = min(rows[c[4]][2] / self.ref_area[i], 1.0)
+                d_ratio = min(dist[i] / gate[i], 1.0)
+                cf = math.sqrt(c_ratio * a_ratio) * (1.0 - 0.5 * d_ratio * d_ratio)
+                if reasons[i]:
+                    status[i] = _FLAGGED
+                    cf *= 0.5
+                conf[i] = cf
 
-        # update the filters and the reference statistics
-        upd = np.array([have[i] and (not fixed or i not in fixed) for i in range(m)])
-        self.kf.update(upd, xy)
+        # ---- update the filters and the reference statistics
+        kf = self.kf
+        a = self.p.ema
+        for i in free:
+            if have[i]:
+                kf.update(i, xy[i][0], xy[i][1])
+                self.last[i] = xy[i]
+                self.last_age[i] = 0
+                if status[i] == _AUTO:
+                    c = cands[match[i]]
+                    self.ref_contrast[i] += a * (c[2] - self.ref_contrast[i])
+                    self.ref_area[i] += a * (rows[c[4]][2] - self.ref_area[i])
+            else:
+                kf.damp(i, 0.5)                               # lost: stop drifting
+                self.last_age[i] += 1
         if fixed:
             for i, pos in fixed.items():
-                self.kf.reset(i, pos, vel=self.kf.vel[i])
-        if not upd.all():
-            self.kf.vel[~upd] *= 0.5                  # lost: stop drifting
-        good = [i for i in meas_i if status[i] == _AUTO]
-        if good:
-            a = self.p.ema
-            di = [det_idx[i] for i in good]
-            self.ref_contrast[good] += a * (det.contrast[di] - self.ref_contrast[good])
-            self.ref_area[good] += a * (det.area[di] - self.ref_area[good])
-        if len(self._widths) < 10 and measured[LEFT] and measured[RIGHT]:
-            self._widths.append(float(math.hypot(*(xy[RIGHT] - xy[LEFT]))))
+                kf.reset(i, pos, vel=(kf.vx[i], kf.vy[i]))
+                self.last[i] = xy[i]
+                self.last_age[i] = 0
+        if len(self._widths) < 10 and match[LEFT] >= 0 and match[RIGHT] >= 0:
+            self._widths.append(math.hypot(xy[RIGHT][0] - xy[LEFT][0],
+                                           xy[RIGHT][1] - xy[LEFT][1]))
             self.ref_width = float(np.median(self._widths))
-        ok_pos = np.isfinite(xy[:, 0])
-        self.last[ok_pos] = xy[ok_pos]
-        self.last_age += 1
-        self.last_age[ok_pos] = 0
         self.prev_frame = frame
-        self.prev_xy = np.where(ok_pos[:, None], xy, self.kf.pos)
-        return StepResult(xy, status, conf, reasons)
+        self.prev_xy = [xy[i] if have[i] or (fixed and i in fixed) else [kf.x[i], kf.y[i]]
+                        for i in range(m)]
+        return StepResult(np.array(xy), np.array(status, dtype=np.int8),
+                          np.array(conf, dtype=np.float32), reasons)
 
     # ------------------------------------------------------------------------------------------
     def _bridge(self, frame, lost, pred, gate, xy, bridged, reasons) -> None:
         """Optical flow for markers that found no detection; keep it only if a marker is there."""
-        lost_a = np.array(lost)
-        src = self.prev_xy[lost_a]
-        reach = float(gate[lost_a].max()) + 3 * self.win + 8
-        bx0, by0 = np.floor(np.minimum(src.min(axis=0), pred[lost_a].min(axis=0)) - reach)
-        bx1, by1 = np.ceil(np.maximum(src.max(axis=0), pred[lost_a].max(axis=0)) + reach)
+        idx = np.array(lost)
+        src = np.array(self.prev_xy)[idx]
+        prd = np.array(pred)[idx]
+        gts = np.array(gate)[idx]
+        reach = float(gts.max()) + 3 * self.win + 8
+        bx0, by0 = np.floor(np.minimum(src.min(axis=0), prd.min(axis=0)) - reach)
+        bx1, by1 = np.ceil(np.maximum(src.max(axis=0), prd.max(axis=0)) + reach)
         bx0, by0, bx1, by1 = clip_box((bx0, by0, bx1 + 1, by1 + 1), self.size)
         if bx1 - bx0 < 16 or by1 - by0 < 16:
             for i in lost:
@@ -212,66 +259,84 @@ class Tracker:
         g1 = to_gray(frame[by0:by1, bx0:bx1])
         off = np.array([bx0, by0], dtype=np.float64)
         moved, ok = flow_bridge(g0, g1, src - off)
-        ok &= np.hypot(*(moved + off - pred[lost_a]).T) <= gate[lost_a] * 1.5
+        ok &= np.hypot(*(moved + off - prd).T) <= gts * 1.5
         cx, cy, height, ok2, _ = refine(g1, moved[:, 0], moved[:, 1], self.win)
         area, _ = blob_shape(g1, cx, cy, self.win)
-        real = (ok & ok2 & (height >= 0.6 * self.ref_contrast[lost_a])
-                & (area >= 0.6 * self.ref_halfarea[lost_a]))
+        ref_c = np.array(self.ref_contrast)[idx]
+        ref_h = self.ref_halfarea[idx]
+        real = ok & ok2 & (height >= 0.6 * ref_c) & (area >= 0.6 * ref_h)
         # a marker-shaped peak at the prediction itself? if not, something covers it
-        pa, pc = blob_shape(g1, pred[lost_a, 0] - bx0, pred[lost_a, 1] - by0, self.win)
+        pa, pc = blob_shape(g1, prd[:, 0] - bx0, prd[:, 1] - by0, self.win)
         for j, i in enumerate(lost):
             reasons[i].append("missing")
             if real[j]:
-                xy[i] = (cx[j] + bx0, cy[j] + by0)
+                xy[i] = [float(cx[j] + bx0), float(cy[j] + by0)]
                 bridged[i] = True
-            elif pc[j] < 0.5 * self.ref_contrast[i] or pa[j] < 0.5 * self.ref_halfarea[i]:
+            elif pc[j] < 0.5 * ref_c[j] or pa[j] < 0.5 * ref_h[j]:
                 reasons[i].append("occlusion")
 
-    def _checks(self, det: Detections, mk, match, det_idx, pred, gate, xy, meas_i, have, free,
-                reasons) -> None:
-        q = self.p.qc
-        m = self.m
-        # extra detections: marker-like blobs left over inside some marker's gate
-        if len(mk) > len(meas_i):
-            used = np.zeros(len(mk), bool)
-            used[[match[i] for i in meas_i]] = True
-            spare = det.xy[mk[~used]]
-            d = np.hypot(pred[:, None, 0] - spare[None, :, 0], pred[:, None, 1] - spare[None, :, 1])
-            near = (d <= gate[:, None]).any(axis=1)
-            for i in free:
-                if near[i] and have[i]:
-                    reasons[i].append("extra_detection")
-        if meas_i:
-            di = [det_idx[i] for i in meas_i]
-            con = det.contrast[di].tolist()
-            area = det.area[di].tolist()
-            shift = det.shift[di].tolist()
-            suspect = []
-            for j, i in enumerate(meas_i):
-                if con[j] < q.low_contrast * self.ref_contrast[i]:
-                    reasons[i].append("low_contrast")
-                if area[j] < q.occlusion_area * self.ref_area[i]:        # partly covered
-                    reasons[i].append("occlusion")
-                if shift[j] > 2 * q.distractor_shift:
-                    reasons[i].append("distractor")
-                elif shift[j] > q.distractor_shift:
-                    suspect.append(j)
-            # a bright blob (teeth, a highlight) reaching into the centroid window pulls it
-            if suspect:
-                others = np.ones(len(det), bool)
-                others[di] = False
-                k = [meas_i[j] for j in suspect]
-                near = near_boxes(xy[k], det.boxes[others], self.win + q.distractor_gap)
-                for j, i in enumerate(k):
-                    if near[j]:
-                        reasons[i].append("distractor")
-        # jumps beyond a physical limit
-        limit = q.jump_frac * self.scale
-        step = np.hypot(xy[:, 0] - self.last[:, 0], xy[:, 1] - self.last[:, 1]) / (1 + self.last_age)
-        for i in np.flatnonzero(step > limit).tolist():
-            if have[i]:
-                reasons[i].append("jump")
-        # geometry
-        for i in geometry_problems(xy, self.ref_width, q):
-            if have[i] and "geometry" not in reasons[i]:
-                reasons[i].append("geometry")
+
+def _dedupe(cands: list[list[float]], rows: list[tuple], lim: float) -> list[list[float]]:
+    """Candidates that refined onto the same spot (fragments of one blob): keep the largest."""
+    drop = set()
+    l2 = lim * lim
+    for u in range(len(cands)):
+        for v in range(u + 1, len(cands)):
+            a, b = cands[u], cands[v]
+            if (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 < l2:
+                drop.add(u if rows[a[4]][2] < rows[b[4]][2] else v)
+    return [c for j, c in enumerate(cands) if j not in drop] if drop else cands
+
+
+def _match(pred, gate, cands, free) -> tuple[list[int], list[float]]:
+    """Gated assignment of candidates to markers: direct when unambiguous, else Hungarian."""
+    m = len(pred)
+    match = [-1] * m
+    dist = [math.inf] * m
+    if not cands or not free:
+        return match, dist
+    near: dict[int, list[tuple[float, int]]] = {}
+    claimed = [0] * len(cands)
+    for i in free:
+        px, py = pred[i]
+        g2 = gate[i] * gate[i]
+        lst = []
+        for j, c in enumerate(cands):
+            dx = c[0] - px
+            dy = c[1] - py
+            d2 = dx * dx + dy * dy
+            if d2 <= g2:
+                lst.append((d2, j))
+                claimed[j] += 1
+        if lst:
+            near[i] = lst
+    if max(claimed) <= 1 and all(len(v) == 1 for v in near.values()):
+        for i, lst in near.items():
+            match[i] = lst[0][1]
+            dist[i] = math.sqrt(lst[0][0])
+        return match, dist
+    rows = list(near)
+    cost = np.full((len(rows), len(cands)), 1e6)
+    for a, i in enumerate(rows):
+        g2 = gate[i] * gate[i]
+        for d2, j in near[i]:
+            cost[a, j] = d2 / g2
+    ri, ci = linear_sum_assignment(cost)
+    for a, j in zip(ri.tolist(), ci.tolist()):
+        if cost[a, j] < 1e6:
+            i = rows[a]
+            match[i] = j
+            dist[i] = math.sqrt(cost[a, j]) * gate[i]
+    return match, dist
+
+
+def _box_near(rows: list[tuple], own: int, x: float, y: float, reach: float) -> bool:
+    """Whether another bright blob's box comes within `reach` of (x, y) (crop coordinates)."""
+    for j, row in enumerate(rows):
+        if j == own:
+            continue
+        dx = max(row[4] - x, x - (row[6] - 1), 0.0)
+        dy = max(row[5] - y, y - (row[7] - 1), 0.0)
+        if dx * dx + dy * dy <= reach * reach:
+            return True
+    return False
