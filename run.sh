@@ -32,8 +32,13 @@ ensure_venv() {
     fi
     # reinstall only when pyproject.toml changed since the last install
     if [ ! -f .venv/.installed ] || [ pyproject.toml -nt .venv/.installed ]; then
-        .venv/bin/python -m pip install -q --upgrade pip >&2
-        .venv/bin/python -m pip install -q -e ".[test]" >&2
+        echo "installing Python packages into .venv (log: .venv/install.log)" >&2
+        if ! { .venv/bin/python -m pip install -q --upgrade pip &&
+               .venv/bin/python -m pip install -q -e ".[test]"; } > .venv/install.log 2>&1; then
+            tail -n 30 .venv/install.log >&2
+            echo "error: installing the Python packages failed (see .venv/install.log)" >&2
+            exit 1
+        fi
         touch .venv/.installed
     fi
 }

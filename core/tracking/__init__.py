@@ -4,7 +4,7 @@ Headless (no Qt): the tracking workspace and `visemelab track` both call this pa
 """
 from __future__ import annotations
 
-from .detect import DetectParams, Detections, detect
+from .detect import DetectParams, Detections
 from .engine import TrackReport, TrackResult, interpolate_gaps, retrack, track_video
 from .identify import parse_init
 from .qc import REASONS, QCParams, bilabial_flags, count_reasons, flagged_frames
@@ -12,5 +12,5 @@ from .tracker import TrackParams
 from .video import VideoReader
 
 __all__ = ["VideoReader", "track_video", "retrack", "interpolate_gaps", "TrackResult",
-           "TrackReport", "TrackParams", "QCParams", "DetectParams", "Detections", "detect",
+           "TrackReport", "TrackParams", "QCParams", "DetectParams", "Detections",
            "parse_init", "REASONS", "bilabial_flags", "count_reasons", "flagged_frames"]
