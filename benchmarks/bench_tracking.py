@@ -7,7 +7,8 @@ For each it times (best of `--repeats`, alternating) a plain `cv2.VideoCapture.r
 `core.tracking.track_video`, both with one OpenCV thread and one FFmpeg decoding thread, and
 prints frames, ms/frame, the ratio (target <= 2.0) and the real-time factor (target >= 10x at
 640x480). The main figures are CPU time of this process (other work on a shared machine inflates
-wall time unevenly); wall-clock figures are printed beside them.
+wall time unevenly); wall-clock figures are printed beside them. The tracker asks FFmpeg for
+the luma plane only (it needs no colour), so the time of that decode alone is printed too.
 
     .venv/bin/python benchmarks/bench_tracking.py [--frames 600] [--repeats 3] [--keep DIR]
 """
@@ -83,6 +84,15 @@ def decode_only(path: Path) -> tuple[float, float, int]:
     return time.process_time() - c, time.perf_counter() - t, n
 
 
+def decode_luma(path: Path) -> tuple[float, float, int]:
+    """(CPU s, wall s, frames) of reading the luma plane only, as the tracker does."""
+    c, t = time.process_time(), time.perf_counter()
+    r = VideoReader(path, cache_size=0, luma=True)
+    n = sum(1 for _ in r.iter_frames())
+    r.release()
+    return time.process_time() - c, time.perf_counter() - t, n
+
+
 def tracking(path: Path) -> tuple[float, float, int, dict]:
     """(CPU s, wall s, frames, flags) of track_video, one decoding thread."""
     c, t = time.process_time(), time.perf_counter()
@@ -94,13 +104,14 @@ def tracking(path: Path) -> tuple[float, float, int, dict]:
 def bench(path: Path, repeats: int) -> dict:
     """Best of `repeats` alternating runs; CPU time (this process only) is the main figure,
     because other work on a shared machine inflates wall time unevenly."""
-    dec, trk, dec_w, trk_w = [], [], [], []
+    dec, trk, dec_w, trk_w, luma = [], [], [], [], []
     n_dec = n_trk = 0
     flags: dict = {}
     for _ in range(repeats):
         c, w, n_dec = decode_only(path)
         dec.append(c)
         dec_w.append(w)
+        luma.append(decode_luma(path)[0])
         c, w, n_trk, flags = tracking(path)
         trk.append(c)
         trk_w.append(w)
@@ -116,6 +127,8 @@ def bench(path: Path, repeats: int) -> dict:
             "ratio_track_to_decode": round(t / d, 3),
             "realtime_factor": round(n_trk / fps / t, 1),
             "wall_ratio": round(tw / dw, 3), "wall_realtime_factor": round(n_trk / fps / tw, 1),
+            "decode_luma_ms_per_frame": round(1000 * min(luma) / max(n_dec, 1), 3),
+            "ratio_track_to_luma_decode": round(t / min(luma), 3),
             "decode_cpu_s": [round(x, 3) for x in dec], "track_cpu_s": [round(x, 3) for x in trk],
             "decode_wall_s": [round(x, 3) for x in dec_w],
             "track_wall_s": [round(x, 3) for x in trk_w], "flags_by_reason": flags}
@@ -150,12 +163,16 @@ def main(argv: list[str] | None = None) -> int:
     print("CPU time of this process, one thread, best of "
           f"{a.repeats} (wall-clock figures in brackets)")
     print(f"{'video':<10}{'source':<22}{'frames':>7}{'decode ms/f':>13}{'track ms/f':>12}"
-          f"{'ratio':>8}{'x realtime':>12}{'[wall ratio':>13}{' x realtime]':>13}")
+          f"{'ratio':>8}{'x realtime':>12}{'[wall ratio':>13}{' x realtime]':>13}"
+          f"{'luma-decode ms/f':>18}{'ratio to it':>13}")
     for r in results:
         print(f"{r['label']:<10}{r['source']:<22}{r['frames']:>7}{r['decode_ms_per_frame']:>13.3f}"
               f"{r['track_ms_per_frame']:>12.3f}{r['ratio_track_to_decode']:>8.2f}"
               f"{r['realtime_factor']:>12.1f}{r['wall_ratio']:>13.2f}"
-              f"{r['wall_realtime_factor']:>13.1f}")
+              f"{r['wall_realtime_factor']:>13.1f}{r['decode_luma_ms_per_frame']:>18.3f}"
+              f"{r['ratio_track_to_luma_decode']:>13.2f}")
+    print("decode = a plain cv2 read() loop (BGR frames); the tracker decodes the luma plane only "
+          "(no colour conversion), shown as luma-decode")
     ok_ratio = all(r["ratio_track_to_decode"] <= 2.0 for r in results)
     ok_rt = results[0]["realtime_factor"] >= 10.0
     print(f"targets: ratio <= 2.0 {'OK' if ok_ratio else 'MISSED'}; "

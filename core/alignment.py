@@ -103,7 +103,10 @@ def _arpabet_phones() -> frozenset[str]:
 
 
 def read_pronunciations(path: str | Path) -> dict[str, str]:
-    """A user pronunciation list: one `word PH PH ...` per line (CMU ARPAbet, stress optional)."""
+    """A user pronunciation list: one `word PH PH ...` per line (CMU ARPAbet, stress optional).
+
+    A word the CMU dictionary knows gets the pronunciation as one more variant.
+    """
     out: dict[str, str] = {}
     path = Path(path)
     try:
@@ -147,11 +150,30 @@ def _decoder(pronunciations: dict[str, str] | None, wide: bool, silprob: float |
             kw["silprob"] = float(silprob)
         dec = Decoder(lm=None, bestpath=False, loglevel="FATAL", **kw)
         for w, pron in (pronunciations or {}).items():
-            dec.add_word(w, pron, True)
+            _add_pronunciation(dec, w, pron)
         if len(cache) >= 4:
             cache.clear()
         cache[key] = dec
     return dec
+
+
+def _add_pronunciation(dec, word: str, pron: str) -> None:
+    """Add `pron` for `word`: as the word if it is new, else as its next variant `word(n)` (the
+    aligner then picks whichever pronunciation fits the audio)."""
+    name, n = word, 1
+    while True:
+        have = dec.lookup_word(name)
+        if have is None:
+            break
+        if have.split() == pron.split():
+            return
+        n += 1
+        name = f"{word}({n})"
+    try:
+        dec.add_word(name, pron, True)
+    except RuntimeError as exc:
+        raise BadInput(f"pocketsphinx refused the pronunciation of {word!r}: {pron} ({exc})",
+                       hint="use ARPAbet phones") from exc
 
 
 def missing_words(transcript: str, pronunciations: dict[str, str] | None = None) -> list[str]:

@@ -42,6 +42,18 @@ def _find(grid: Grid, wanted: str | None, names: tuple[str, ...], what: str,
     return None
 
 
+def guess_tiers(path) -> tuple[list[str], str | None, str | None]:
+    """The tier names of a TextGrid and the guessed phone and word tiers (None: no guess)."""
+    path = str(path)
+    grid = read_textgrid(path)
+    try:
+        ptier = _find(grid, None, PHONE_TIER_NAMES, "phone", path)
+    except BadInput:
+        return grid.tier_names, None, None
+    wtier = _find(grid, None, WORD_TIER_NAMES, "word", path, exclude=ptier)
+    return grid.tier_names, ptier.name, wtier.name if wtier is not None else None
+
+
 def import_textgrid(path, phone_tier: str | None = None, word_tier: str | None = None,
                     alphabet: str = "auto", track_end: float | None = None
                     ) -> tuple[Alignment, list[Problem]]:

@@ -166,23 +166,28 @@ def nice_ticks(lo: float, hi: float, target: int = 6) -> list[float]:
     raw = (hi - lo) / max(target, 1)
     mag = 10 ** math.floor(math.log10(raw))
     step = next(m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= raw)
-    first = math.ceil(lo / step - 1e-9) * step
+    k0 = math.ceil(lo / step - 1e-9)
     ticks = []
-    v = first
-    while v <= hi + step * 1e-9:
+    k = k0
+    while k * step <= hi + step * 1e-9:
+        v = round(k * step, 12)
         ticks.append(0.0 if abs(v) < step * 1e-9 else v)
-        v += step
+        k += 1
     return ticks
 
 
 def _fmt(v: float, ticks: Sequence[float]) -> str:
+    """A tick label with just enough decimals for the tick step (0.25 → 2, 0.5 → 1)."""
     span = max(abs(t) for t in ticks) if ticks else abs(v)
-    if len(ticks) > 1:
+    if len(ticks) > 1 and 1e-4 <= span < 1e6:
         step = abs(ticks[1] - ticks[0])
-        if 1e-3 <= span < 1e5:
-            dec = max(0, -int(math.floor(math.log10(step) + 1e-9)))
-            dec += 1 if round(step * 10 ** dec) % 1 else 0
-            return f"{v:.{min(dec, 6)}f}"
+        dec = 6
+        for d in range(7):
+            x = step * 10 ** d
+            if abs(x - round(x)) < 1e-6 * max(1.0, x):
+                dec = d
+                break
+        return f"{v:.{dec}f}"
     return f"{v:.3g}"
 
 
@@ -363,11 +368,15 @@ def render_image(plot: PlotData, size: tuple[int, int] = (1400, 620)) -> np.ndar
         if px0 - 10 <= X <= px1 + 10:
             _text(img, m.text, (int(X), py0 - 10 - 20 * (1 - m.row)), 0.5, (20, 110, 20), 1,
                   "center")
-    _legend(img, plot, (px0, py0, px1, py1))
+    pts = []
+    for s in plot.series:
+        p = np.stack(to_px(np.asarray(s.x, float), np.asarray(s.y, float)), 1)
+        pts.append(_densify(p[np.isfinite(p).all(axis=1)]))
+    _legend(img, plot, (px0, py0, px1, py1), np.concatenate(pts) if pts else None)
     return img
 
 
-def _legend(img, plot: PlotData, rect) -> None:
+def _legend(img, plot: PlotData, rect, points: np.ndarray | None = None) -> None:
     items = [s for s in plot.series if s.legend and s.name]
     if not items:
         return
@@ -375,7 +384,17 @@ def _legend(img, plot: PlotData, rect) -> None:
     scale = 0.5
     w = max(cv2.getTextSize(s.name, FONT, scale, 1)[0][0] for s in items) + 62
     h = 22 * len(items) + 10
-    x, y = px1 - w - 10, py0 + 10
+    corners = [(px1 - w - 10, py0 + 10), (px0 + 10, py0 + 10), (px1 - w - 10, py1 - h - 10),
+               (px0 + 10, py1 - h - 10)]
+    if points is not None and len(points):
+        def covered(c):
+            cx, cy = c
+            inside = ((points[:, 0] >= cx - 6) & (points[:, 0] <= cx + w + 6) &
+                      (points[:, 1] >= cy - 6) & (points[:, 1] <= cy + h + 6))
+            return int(inside.sum())
+        x, y = min(corners, key=covered)      # the corner hiding the fewest data points
+    else:
+        x, y = corners[0]
     sub = img[y:y + h, x:x + w]
     cv2.addWeighted(sub, 0.15, np.full_like(sub, 255), 0.85, 0, dst=sub)
     cv2.rectangle(img, (x, y), (x + w, y + h), (120, 120, 120), 1)
@@ -386,6 +405,17 @@ def _legend(img, plot: PlotData, rect) -> None:
         if s.markers:
             cv2.circle(img, (x + 27, yy - 4), s.width + 2, _bgr(s.color), -1, cv2.LINE_AA)
         _text(img, s.name, (x + 54, yy), scale, (0, 0, 0), 1)
+
+
+def _densify(pts: np.ndarray, step: float = 8.0) -> np.ndarray:
+    """Points along a polyline every ~step pixels (so sparse curves still count as covering)."""
+    if len(pts) < 2:
+        return pts
+    out = [pts[:1]]
+    for a, b in zip(pts[:-1], pts[1:]):
+        n = int(min(200, max(1, np.hypot(*(b - a)) // step)))
+        out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    return np.concatenate(out)
 
 
 def stack_images(images: Sequence[np.ndarray]) -> np.ndarray:

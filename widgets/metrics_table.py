@@ -16,7 +16,7 @@ from PySide6.QtWidgets import (QAbstractItemView, QHeaderView, QTableWidget, QTa
 VALUE_ROLE = Qt.ItemDataRole.UserRole + 1
 METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("rmse", "RMSE", "root-mean-square error on the 2.4 ms grid"),
-    ("rmse_offset", "RMSE −offset", "RMSE with the utterance's mean offset removed"),
+    ("rmse_offset", "RMSE−off", "RMSE with the utterance's mean offset removed"),
     ("r2", "R²", "coefficient of determination"),
     ("r", "r", "Pearson correlation"),
     ("uai", "UAI", "under-articulation index: sd synthesised / sd measured (1 = full)"),
@@ -25,13 +25,13 @@ MUTED = "#8a8f98"
 
 
 def fmt(v) -> str:
-    """A score for display: 4 significant digits, '—' for missing."""
+    """A score for display: 3 decimals (exponent when tiny or huge), '—' for missing."""
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "—"
     v = float(v)
     if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
-        return f"{v:.3e}"
-    return f"{v:.4g}" if abs(v) >= 1 else f"{v:.4f}"
+        return f"{v:.2e}"
+    return f"{v:.1f}" if abs(v) >= 100 else f"{v:.3f}"
 
 
 def _num(v) -> float:
@@ -71,6 +71,13 @@ class MetricsTable(QTableWidget):
     def set_result(self, result: dict | None) -> None:
         """Show an `EvaluationResult.as_dict()` (None: empty)."""
         self.result = result
+        self.setUpdatesEnabled(False)
+        try:
+            self._fill(result)
+        finally:
+            self.setUpdatesEnabled(True)
+
+    def _fill(self, result: dict | None) -> None:
         self.setRowCount(0)
         self._rows = []
         if not result:
@@ -81,12 +88,13 @@ class MetricsTable(QTableWidget):
         rows = [(ch, per.get(ch, {}), False) for ch in chans]
         rows.append(("mean", summ, True))
         sd = {m: summ.get(m + "_std") for m, _l, _t in METRIC_COLUMNS}
-        rows.append(("sd (utterances)", sd, True))
+        rows.append(("sd", sd, True))
         self.setRowCount(len(rows))
         bold = QFont(self.font())
         bold.setBold(True)
         for r, (name, vals, summary) in enumerate(rows):
-            head = _item(name)
+            head = _item(name, tip="standard deviation over utterances of the per-utterance "
+                                   "channel mean" if name == "sd" else "")
             if summary:
                 head.setFont(bold)
             self.setItem(r, 0, head)
@@ -102,7 +110,7 @@ class MetricsTable(QTableWidget):
             self._rows.append(name)
 
     def value(self, row: str, metric: str) -> float:
-        """The number shown for `row` (a channel, "mean" or "sd (utterances)") and `metric`."""
+        """The number shown for `row` (a channel, "mean" or "sd") and `metric`."""
         r = self._rows.index(row)
         c = 1 + [m for m, _l, _t in METRIC_COLUMNS].index(metric)
         return float(self.item(r, c).data(VALUE_ROLE))
@@ -125,7 +133,7 @@ class ModelRow:
     n_test: int = 0
 
 
-MODEL_COLUMNS = ("name", "algorithm", "settings", "leaves", "test RMSE", "test R²")
+MODEL_COLUMNS = ("name", "algorithm", "leaves", "test RMSE", "test R²")
 
 
 class ModelTable(QTableWidget):
@@ -173,14 +181,14 @@ class ModelTable(QTableWidget):
                 name = QTableWidgetItem(m.name)
                 name.setFlags(Qt.ItemFlag.ItemIsEnabled | Qt.ItemFlag.ItemIsSelectable
                               | Qt.ItemFlag.ItemIsEditable)
+                name.setToolTip(f"{m.name}\n{m.settings}\nF2: rename · Del: delete")
                 self.setItem(k, 0, name)
-                self.setItem(k, 1, _item(m.algorithm.upper()))
-                self.setItem(k, 2, _item(m.settings))
-                self.setItem(k, 3, _item(fmt(m.leaves) if math.isfinite(m.leaves) else "—",
+                self.setItem(k, 1, _item(m.algorithm.upper(), tip=m.settings))
+                self.setItem(k, 2, _item(f"{m.leaves:.1f}" if math.isfinite(m.leaves) else "—",
                                          m.leaves, "mean leaves per channel tree"))
-                self.setItem(k, 4, _item(fmt(m.rmse), _num(m.rmse),
+                self.setItem(k, 3, _item(fmt(m.rmse), _num(m.rmse),
                                          f"RMSE on {m.n_test} held-out utterance(s)"))
-                self.setItem(k, 5, _item(fmt(m.r2), _num(m.r2)))
+                self.setItem(k, 4, _item(fmt(m.r2), _num(m.r2)))
             if current in self._names:
                 self.setCurrentCell(self._names.index(current), 0)
             else:

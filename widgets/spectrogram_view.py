@@ -48,7 +48,7 @@ def compute_spectrogram(samples: np.ndarray, sr: int, window_s: float = 0.005,
 class SpectrogramView(TimePlot):
     """The spectrogram image (dark = quiet) with a frequency axis in kHz."""
 
-    def __init__(self, parent=None, dynamic_range: float = 60.0):
+    def __init__(self, parent=None, dynamic_range: float = 50.0):
         super().__init__(parent)
         self.dynamic_range = dynamic_range
         pi = self.getPlotItem()
@@ -69,7 +69,7 @@ class SpectrogramView(TimePlot):
             return
         self.spec = compute_spectrogram(samples, sr)
         db = self.spec.db
-        top = float(np.percentile(db, 99.5)) if db.size else 0.0
+        top = float(np.percentile(db, 99.8)) if db.size else 0.0
         self.image.setImage(db.T, levels=(top - self.dynamic_range, top), autoLevels=False)
         t, f = self.spec.times, self.spec.freqs
         dt = (t[1] - t[0]) if len(t) > 1 else len(samples) / sr

@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Callable
 
 import pyqtgraph as pg
-from PySide6.QtCore import QPointF, QRectF, QStringListModel, Qt, Signal
+from PySide6.QtCore import QEvent, QPointF, QRectF, QStringListModel, Qt, Signal
 from PySide6.QtGui import QColor, QFont, QFontMetrics, QPainter, QPen
 from PySide6.QtWidgets import QCompleter, QLineEdit
 
@@ -35,6 +35,18 @@ class TierItem(pg.GraphicsObject):
         self.editor = editor
         self._font = QFont()
         self._font.setPointSizeF(10.0)
+        self.setAcceptHoverEvents(True)
+
+    def hoverEvent(self, ev) -> None:
+        """A boundary under the mouse shows the resize cursor: it can be dragged."""
+        if ev.isExit():
+            self.unsetCursor()
+            return
+        near = self.editor.near_boundary(ev.pos().x())
+        if near is None:
+            self.unsetCursor()
+        else:
+            self.setCursor(Qt.CursorShape.SizeHorCursor)
 
     def boundingRect(self) -> QRectF:
         e = self.editor
@@ -115,7 +127,7 @@ class TierEditor(TimePlot):
     sigIntervalDoubleClicked = Signal(int)           # index
     sigLabelEdited = Signal(int, str)                # index, new label (committed)
 
-    def __init__(self, name: str, parent=None, height: int = 34):
+    def __init__(self, name: str, parent=None, height: int = 42):
         self.name = name
         self.intervals: list[Interval] = []
         self.xmin, self.xmax = 0.0, 1.0
@@ -132,8 +144,9 @@ class TierEditor(TimePlot):
         pi = self.getPlotItem()
         pi.setYRange(0, 1, padding=0)
         ax = pi.getAxis("left")
-        ax.setTicks([[]])
-        ax.setLabel(name, color="#c9ced6")
+        ax.setTicks([[(0.5, name)]])
+        ax.setStyle(tickLength=0)
+        ax.setTextPen(pg.mkPen("#c9ced6"))
         self.item = TierItem(self)
         self.addItem(self.item)
         self.vb.sigClicked.connect(self._clicked)
@@ -269,9 +282,25 @@ class LabelEditor(QLineEdit):
         self.completer = QCompleter(self.model, self)
         self.completer.setCaseSensitivity(Qt.CaseSensitivity.CaseSensitive)
         self.completer.setCompletionMode(QCompleter.CompletionMode.PopupCompletion)
+        self.completer.activated.connect(self._completed)
+        self.completer.popup().installEventFilter(self)
         self.textChanged.connect(self._validate)
         self.returnPressed.connect(self.commit)
         self.warning = ""
+
+    def _completed(self, text: str) -> None:
+        self.setText(text)
+        self.commit()
+
+    def eventFilter(self, obj, event) -> bool:
+        """Enter in the completion popup with nothing chosen commits what was typed."""
+        if (obj is self.completer.popup() and event.type() == QEvent.Type.KeyPress
+                and event.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter)
+                and not obj.currentIndex().isValid()):
+            obj.hide()
+            self.commit()
+            return True
+        return super().eventFilter(obj, event)
 
     def open(self, index: int, text: str, rect: QRectF, completions: list[str] | None,
              check: Callable[[str], str] | None) -> None:
@@ -303,10 +332,30 @@ class LabelEditor(QLineEdit):
         self.hide()
         self.parentWidget().setFocus()
 
+    def event(self, event) -> bool:
+        """While typing, plain keys (Enter, Esc, Space, letters, arrows) are the editor's, not
+        the workspace's single-key shortcuts."""
+        if event.type() == QEvent.Type.ShortcutOverride and not (
+                event.modifiers() & (Qt.KeyboardModifier.ControlModifier
+                                     | Qt.KeyboardModifier.AltModifier)):
+            event.accept()
+            return True
+        return super().event(event)
+
     def keyPressEvent(self, event) -> None:
         if event.key() == Qt.Key.Key_Escape:
             self.cancel()
             event.accept()
+            return
+        if event.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter):
+            popup = self.completer.popup()
+            if popup.isVisible():         # QLineEdit leaves Enter to a visible popup
+                index = popup.currentIndex()
+                popup.hide()
+                if index.isValid():
+                    self.setText(str(index.data()))
+            event.accept()
+            self.commit()
             return
         super().keyPressEvent(event)
 

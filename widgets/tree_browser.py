@@ -78,13 +78,14 @@ class TreeBrowser(QWidget):
         self.find = QLineEdit()
         self.find.setPlaceholderText("find leaf of triphone  l-c+r  ⏎")
         self.find.setClearButtonEnabled(True)
-        self.find.setMaximumWidth(230)
+        self.find.setMaximumWidth(200)
         self.find.returnPressed.connect(lambda: self.sigFindRequested.emit(self.find.text()))
         self.model = QStandardItemModel(0, 3, self)
         self.model.setHorizontalHeaderLabels(["node", "n", "mean"])
         self.view = QTreeView()
         self.view.setModel(self.model)
         self.view.setUniformRowHeights(True)
+        self.view.setIndentation(12)
         self.view.setAlternatingRowColors(True)
         self.view.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
         self.view.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
@@ -123,11 +124,12 @@ class TreeBrowser(QWidget):
         rl.setSpacing(2)
         rl.addWidget(self.members_title)
         rl.addWidget(self.members, 1)
-        split = QSplitter(Qt.Orientation.Horizontal)
+        split = QSplitter(Qt.Orientation.Vertical)
         split.addWidget(self.view)
         split.addWidget(right)
         split.setStretchFactor(0, 3)
         split.setStretchFactor(1, 2)
+        split.setSizes([300, 160])
         self.splitter = split
         lay = QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
@@ -139,14 +141,15 @@ class TreeBrowser(QWidget):
         self._tree = None
 
     # ---- the tree -----------------------------------------------------------------------------
-    def set_tree(self, tree, questions: Sequence, units: str = "") -> None:
-        """Show `tree` (a core.trees.Tree; None clears) whose split nodes index `questions`."""
+    def set_tree(self, tree, questions: Sequence, units: str = "", message: str = "") -> None:
+        """Show `tree` (a core.trees.Tree; None clears, showing `message`) whose split nodes
+        index `questions`."""
         self._tree = tree
         self.model.removeRows(0, self.model.rowCount())
         self._items = {}
         self.set_members([])
         if tree is None:
-            self.title.setText("no model selected")
+            self.title.setText(message or "no model selected")
             return
         means = np.stack([np.asarray(n.mean, float) for n in tree.nodes])
         self.sparkline.lo, self.sparkline.hi = float(means.min()), float(means.max())

@@ -2,12 +2,17 @@
 clicking one asks to jump there."""
 from __future__ import annotations
 
+import textwrap
+
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QColor
-from PySide6.QtWidgets import QLabel, QTreeWidget, QTreeWidgetItem, QVBoxLayout, QWidget
+from PySide6.QtWidgets import (QHeaderView, QLabel, QTreeWidget, QTreeWidgetItem,
+                               QVBoxLayout, QWidget)
 
+WRAP_CHARS = 36
+"""Messages are wrapped to lines of about this many characters (the panel is narrow)."""
 SEVERITY_COLOURS = {"error": QColor("#ff6b6b"), "warning": QColor("#f4a261")}
-KIND_NAMES = {"gap": "gap", "overlap": "overlap", "unknown_label": "unknown label",
+KIND_NAMES = {"gap": "gap", "overlap": "overlap", "unknown_label": "unknown",
               "short": "too short", "long": "too long", "duration": "length", "coverage": "coverage",
               "past_end": "past the end", "empty": "empty"}
 
@@ -21,14 +26,17 @@ class ValidationPanel(QWidget):
         super().__init__(parent)
         self.title = QLabel("<b>Checks</b>")
         self.tree = QTreeWidget()
-        self.tree.setColumnCount(3)
-        self.tree.setHeaderLabels(["time", "problem", "details"])
+        self.tree.setColumnCount(2)
+        self.tree.setHeaderLabels(["time", "problem"])
         self.tree.setRootIsDecorated(False)
-        self.tree.setUniformRowHeights(True)
+        self.tree.setUniformRowHeights(False)
         self.tree.setAlternatingRowColors(True)
         self.tree.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
-        self.tree.setColumnWidth(0, 62)
-        self.tree.setColumnWidth(1, 96)
+        self.tree.setTextElideMode(Qt.TextElideMode.ElideNone)
+        self.tree.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        head = self.tree.header()
+        head.setStretchLastSection(True)
+        head.setSectionResizeMode(0, QHeaderView.ResizeMode.ResizeToContents)
         self.tree.itemClicked.connect(self._activated)
         self.tree.itemActivated.connect(self._activated)
         lay = QVBoxLayout(self)
@@ -44,10 +52,11 @@ class ValidationPanel(QWidget):
         self.tree.clear()
         for k, p in enumerate(self.problems):
             when = "" if p.time is None else f"{p.time:.3f}"
-            item = QTreeWidgetItem([when, KIND_NAMES.get(p.kind, p.kind), p.message])
+            text = textwrap.fill(str(p.message), WRAP_CHARS)
+            item = QTreeWidgetItem([when, text])
             colour = SEVERITY_COLOURS.get(p.severity, QColor("#e8eaed"))
             item.setForeground(1, colour)
-            item.setToolTip(2, str(p.message))
+            item.setToolTip(1, f"{KIND_NAMES.get(p.kind, p.kind)} ({p.severity}): {p.message}")
             item.setData(0, Qt.ItemDataRole.UserRole, k)
             self.tree.addTopLevelItem(item)
         n_err = sum(1 for p in self.problems if p.severity == "error")

@@ -76,8 +76,11 @@ def register(sub) -> None:
     from core.experiments import IMPROVEMENT_VALUES, KINDS, OCCUPANCY_VALUES
     p = sub.add_parser("experiment", help="the thesis experiments (METHOD §6): CSV + JSON + PNG",
                        description="training-size (Fig. 7.1), sweep-occupancy (Fig. 7.2), "
-                                   "sweep-improvement (Fig. 7.3), final (Tables 7.1/7.2), "
-                                   "or all of them in order.")
+                                   "sweep-improvement (Fig. 7.3), sweep-eps (SS-CART's "
+                                   "regulariser), final (Tables 7.1/7.2), or all of them in "
+                                   "order (sweep-eps only with --with-eps-sweep). Later steps "
+                                   "reuse earlier results in --out made with the same split "
+                                   "and settings.")
     p.add_argument("kind", choices=KINDS)
     _source_args(p)
     p.add_argument("--out", required=True, metavar="DIR")
@@ -90,7 +93,12 @@ def register(sub) -> None:
                    metavar="1,2,...")
     p.add_argument("--improvement-values",
                    default=",".join(f"{v:g}" for v in IMPROVEMENT_VALUES), metavar="0,0.001,...")
-    p.add_argument("--eps-rel", type=float, default=0.1, metavar="F")
+    p.add_argument("--eps-rel", type=float, default=0.1, metavar="F",
+                   help="SS-CART regulariser for the default settings (default 0.1)")
+    p.add_argument("--eps-values", default="0.01,0.03,0.1,0.3,1", metavar="0.01,...",
+                   help="ε_rel values of sweep-eps (SS-CART, at its tuned occupancy/threshold)")
+    p.add_argument("--with-eps-sweep", action="store_true",
+                   help="all: also run sweep-eps before the final table")
     p.add_argument("--algorithms", default="md-cart,km-cart,ss-cart,static,dtr",
                    metavar="a,b", help="trees and baselines (static, dtr) to run")
     p.add_argument("--folds", type=int, default=None, metavar="K",
@@ -255,6 +263,9 @@ def cmd_experiment(args) -> int:
     imp = _floats(args.improvement_values, "--improvement-values")
     if any(v < 0 for v in imp):
         raise BadInput("--improvement-values must be >= 0")
+    eps = _floats(args.eps_values, "--eps-values")
+    if any(v < 0 for v in eps):
+        raise BadInput("--eps-values must be >= 0")
     if args.jobs < 1:
         raise BadInput(f"--jobs must be at least 1, got {args.jobs}")
     if args.folds is not None and args.folds < 1:
@@ -263,7 +274,8 @@ def cmd_experiment(args) -> int:
                            seed=args.seed, jobs=args.jobs, beta=_beta(args.blend_ramp),
                            algorithms=algs, occupancy_values=tuple(int(v) for v in occ),
                            improvement_values=imp, eps_rel=args.eps_rel, max_folds=args.folds,
-                           normalised=not args.no_normalised)
+                           normalised=not args.no_normalised, eps_values=eps,
+                           sweep_eps=args.with_eps_sweep)
     utts = _load(args.corpus_dir, args.project, args.quiet)
     t0 = time.perf_counter()
     outs = run_experiment(args.kind, utts, args.out, cfg, job=cli_job("", quiet=args.quiet))

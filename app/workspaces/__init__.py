@@ -13,6 +13,7 @@ import importlib
 WORKSPACES: tuple[tuple[str, str], ...] = (
     ("tracking", "app.workspaces.tracking:TrackingWorkspace"),
     ("alignment", "app.workspaces.alignment:AlignmentWorkspace"),
+    ("models", "app.workspaces.models:ModelsWorkspace"),
 )
 
 

@@ -17,6 +17,7 @@ from PySide6.QtWidgets import (QComboBox, QFileDialog, QLabel, QLineEdit, QScrol
 from app.audio_player import AudioPlayer
 from app.commands import alignment as cmd
 from app.workspaces.alignment_actions import AlignmentActions
+from app.workspaces.alignment_view import SNAP_LABELS, TIERS, AlignmentView
 from core import alignment_edit as ae
 from core.errors import BadInput, VisemeLabError
 from core.model import Alignment
@@ -28,12 +29,9 @@ from widgets.validation_panel import ValidationPanel
 from widgets.video_view import VideoView
 from widgets.waveform_view import WaveformView
 
-TIERS = ("phones", "words")
-SNAP_LABELS = {"off": "no snapping", "frames": "snap to video frames",
-               "zero": "snap to zero crossings"}
 
 
-class AlignmentWorkspace(QWidget, AlignmentActions):
+class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
     """Check and correct the phone alignment of one recording."""
 
     title = "Alignment"
@@ -58,6 +56,8 @@ class AlignmentWorkspace(QWidget, AlignmentActions):
         self.snap_mode = "frames"
         self.problems: list = []
         self._frame_guard = False
+        self._fit_video = True          # zoom the video to the face once per recording
+        self._pending: str | None = None   # recording to load when the tab is next shown
         self.player = AudioPlayer(self)
         self._build_widgets()
         self._build_actions()
@@ -80,7 +80,7 @@ class AlignmentWorkspace(QWidget, AlignmentActions):
         self.tiers = {name: TierEditor(name) for name in TIERS}
         self.tiers["phones"].known_labels = frozenset(self.inventory.phones)
         self.tiers["words"].show_time_axis(True)
-        self.tiers["words"].setFixedHeight(34 + 38)
+        self.tiers["words"].setFixedHeight(40 + 38)
         self.plots = [self.waveform, self.spectrogram, *self.tiers.values()]
         for p in self.plots[1:]:
             p.link_to(self.waveform)
@@ -89,6 +89,7 @@ class AlignmentWorkspace(QWidget, AlignmentActions):
         self.scroll.setFocusPolicy(Qt.FocusPolicy.NoFocus)
         self.video = VideoView()
         self.video.setMinimumSize(240, 180)
+        self.video.viewport().installEventFilter(self)
         self.validation = ValidationPanel()
         self.info = QLabel("")
         self.info.setTextFormat(Qt.TextFormat.RichText)
@@ -104,7 +105,7 @@ class AlignmentWorkspace(QWidget, AlignmentActions):
         self.toolbar = QToolBar("Alignment")
         self.toolbar.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextOnly)
         self.where = QLabel("")
-        self.where.setMinimumWidth(260)
+        self.where.setMinimumWidth(200)
 
         plots = QWidget()
         pl = QVBoxLayout(plots)
@@ -135,6 +136,9 @@ class AlignmentWorkspace(QWidget, AlignmentActions):
         trow.setContentsMargins(2, 0, 2, 0)
         trow.addWidget(QLabel("Transcript"))
         trow.addWidget(self.transcript, 1)
+        self.file_bar = QToolBar("Alignment files")
+        self.file_bar.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextOnly)
+        trow.addWidget(self.file_bar)
         lay = QVBoxLayout(self)
         lay.setContentsMargins(4, 2, 4, 4)
         lay.setSpacing(3)
@@ -178,24 +182,48 @@ class AlignmentWorkspace(QWidget, AlignmentActions):
                 self.act_frame_l, self.act_frame_r, self.act_tier_up, self.act_tier_down, None,
                 self.act_zoom_sel, self.act_zoom_all, self.act_zoom_in, self.act_zoom_out, None,
                 self.act_edit, self.act_split, self.act_merge, self.act_insert, self.act_delete,
-                self.act_snap, None, self.act_align, self.act_align_all, self.act_import,
-                self.act_export]
+                self.act_snap, None, self.act_align, self.act_align_all, self.act_pron, None,
+                self.act_import, self.act_export]
+
+    def eventFilter(self, obj, event) -> bool:
+        """Keep the video zoomed on the face as it resizes, until the user zooms or pans it."""
+        from PySide6.QtCore import QEvent
+        if obj is self.video.viewport():
+            kind = event.type()
+            if kind in (QEvent.Type.Wheel, QEvent.Type.MouseButtonPress):
+                self._fit_video = False
+            elif kind == QEvent.Type.Resize and self._fit_video and self.session.track is not None:
+                self.video.fit_markers(margin=2.0)
+        return False
 
     # ---- workspace API ------------------------------------------------------------------------
     def set_recording(self, rec_id: str) -> None:
         self.session.set_recording(rec_id)
-        if self.rec_id != (rec_id or ""):
+        if self.rec_id != (rec_id or "") and self._pending != rec_id:
             self._on_recording(rec_id)
 
     def set_frame(self, n: int) -> None:
+        if self._pending is not None:       # not loaded yet: the session keeps the frame
+            self.session.set_frame(int(n))
+            return
         self.set_cursor(int(n) / self.fps)
 
     def stop(self) -> None:
         self.player.stop()
 
     # ---- loading ------------------------------------------------------------------------------
+    def showEvent(self, event) -> None:
+        super().showEvent(event)
+        if self._pending is not None:
+            self._on_recording(self._pending)
+
     def _on_recording(self, rec_id: str) -> None:
         self.player.stop()
+        if not self.isVisible() and (rec_id or ""):
+            self._pending = rec_id      # load audio and spectrogram when the tab is shown
+            self.rec_id = ""
+            return
+        self._pending = None
         project = self.ctx.project
         self.rec_id = rec_id or ""
         rec = project.recording(self.rec_id) if (project and self.rec_id) else None
@@ -216,7 +244,9 @@ class AlignmentWorkspace(QWidget, AlignmentActions):
             p.set_duration(self.duration)
         for t in self.tiers.values():
             t.frame_rate = self.fps
-        self.cursor, self.selection, self.hot = 0.0, None, None
+        frame = self.session.frame if self.session.rec_id == self.rec_id else 0
+        self.cursor, self.selection, self.hot = min(frame / self.fps, self.duration), None, None
+        self._fit_video = True
         self.zoom_all()
         self._refresh_alignment()
         self._show_cursor()
@@ -282,189 +312,6 @@ class AlignmentWorkspace(QWidget, AlignmentActions):
                 getattr(al, self.active_tier), al.xmin, al.xmax):
             self.hot = None
         self._show_cursor()
-
-    # ---- cursor, selection, view --------------------------------------------------------------
-    def tier(self, name: str | None = None) -> list:
-        al = self.alignment
-        return [] if al is None else getattr(al, name or self.active_tier)
-
-    def selected_index(self, tier: str | None = None) -> int | None:
-        return ae.interval_at(self.tier(tier), self.cursor) if self.alignment else None
-
-    def frame_at(self, t: float) -> int:
-        f = int(t * self.fps + 1e-6)
-        return min(max(f, 0), max(self.n_frames - 1, 0))
-
-    def set_cursor(self, t: float, keep_selection: bool = False, keep_hot: bool = False) -> None:
-        self.cursor = float(min(max(t, 0.0), self.duration))
-        if not keep_selection:
-            self.selection = None
-        if not keep_hot:
-            self.hot = None
-        self._show_cursor()
-        self._ensure_visible(self.cursor)
-
-    def set_selection(self, t0: float, t1: float) -> None:
-        t0, t1 = sorted((max(t0, 0.0), min(t1, self.duration)))
-        self.selection = (t0, t1) if t1 - t0 > 1e-4 else None
-        self._show_cursor()
-
-    def set_active_tier(self, name: str) -> None:
-        if name in TIERS and name != self.active_tier:
-            self.active_tier = name
-            self.hot = None
-            self._show_cursor()
-
-    def select_interval(self, tier: str, index: int, t: float | None = None) -> None:
-        ivs = self.tier(tier)
-        if not 0 <= index < len(ivs):
-            return
-        iv = ivs[index]
-        self.active_tier = tier
-        self.set_cursor(iv.start + iv.duration / 2 if t is None else t)
-        self.set_selection(iv.start, iv.end)
-
-    def _plot_clicked(self, plot, t: float) -> None:
-        if plot in self.tiers.values():
-            return        # tiers report intervals (sigIntervalClicked)
-        self.set_cursor(t)
-        self.view.setFocus()
-
-    def _range_selecting(self, t0: float, t1: float) -> None:
-        self.selection = (t0, t1)
-        for p in self.plots:
-            p.set_selection(self.selection)
-
-    def _range_selected(self, t0: float, t1: float) -> None:
-        self.set_cursor(t0)
-        self.set_selection(t0, t1)
-        self.view.setFocus()
-
-    def _show_cursor(self) -> None:
-        idx = {n: (ae.interval_at(self.tier(n), self.cursor) if self.alignment else None)
-               for n in TIERS}
-        for p in self.plots:
-            p.set_cursor(self.cursor)
-            p.set_selection(self.selection)
-        for name, t in self.tiers.items():
-            t.set_active(name == self.active_tier)
-            t.set_selected(idx[name] if name == self.active_tier else None)
-            t.set_hot_boundary(self.hot if name == self.active_tier else None)
-        self._show_info(idx[self.active_tier])
-        self._set_session_frame()
-        self._draw_video()
-
-    def _show_info(self, index: int | None) -> None:
-        f = self.frame_at(self.cursor)
-        sel = (f"   selection {self.selection[1] - self.selection[0]:.3f} s"
-               if self.selection else "")
-        self.where.setText(f"  {self.cursor:.3f} s   frame {f}{sel}  ")
-        ivs = self.tier()
-        if index is None or not ivs:
-            self.info.setText(f"<span style='color:#9aa0a6'>{self.audio_error}</span>"
-                              if self.audio_error else "")
-            return
-        iv = ivs[index]
-        known = self.active_tier != "phones" or iv.label in self.inventory
-        colour = "#e8eaed" if known else "#ff6b6b"
-        warn = "" if known else "  <span style='color:#ff6b6b'>unknown X-SAMPA label</span>"
-        self.info.setText(f"<span style='color:#9aa0a6'>{self.active_tier[:-1]} {index + 1} of "
-                          f"{len(ivs)}</span>  <b style='color:{colour};font-size:13pt'>"
-                          f"{iv.label or '∅'}</b>{warn}<br><span style='color:#9aa0a6'>"
-                          f"{iv.start:.3f} – {iv.end:.3f} s  ({iv.duration * 1000:.0f} ms)</span>")
-
-    def _set_session_frame(self) -> None:
-        f = self.frame_at(self.cursor)
-        if self.session.rec_id == self.rec_id and self.session.frame != f:
-            self._frame_guard = True
-            try:
-                self.session.set_frame(f)
-            finally:
-                self._frame_guard = False
-
-    def _on_session_frame(self, frame: int) -> None:
-        if not self._frame_guard and self.frame_at(self.cursor) != frame and self.rec_id:
-            self.set_cursor(frame / self.fps)
-
-    def _draw_video(self) -> None:
-        s = self.session
-        img = s.image(self.frame_at(self.cursor)) if s.rec_id == self.rec_id else None
-        if img is not None:
-            self.video.set_image(img)
-            if s.track is not None:
-                xy, st = s.points(self.frame_at(self.cursor))
-                self.video.set_markers(s.track.markers, xy, st)
-        else:
-            rec = s.recording
-            size = tuple(rec.frame_size) if rec is not None and rec.frame_size else (640, 480)
-            msg = (s.media_error or "no video") if self.rec_id else ""
-            self.video.set_image(None, size=size, placeholder=msg)
-        self.video.set_hud([f"frame {self.frame_at(self.cursor)}  ·  {self.cursor:.3f} s"]
-                           if self.rec_id else [])
-
-    def _ensure_visible(self, t: float) -> None:
-        x0, x1 = self.waveform.view_span()
-        if not x0 <= t <= x1:
-            w = x1 - x0
-            self.waveform.show_span(max(0.0, min(t - w / 2, self.duration - w)),
-                                    max(0.0, min(t - w / 2, self.duration - w)) + w)
-
-    def _view_changed(self, *_a) -> None:
-        x0, x1 = self.waveform.view_span()
-        w = max(x1 - x0, 1e-3)
-        sb = self.scroll
-        sb.blockSignals(True)
-        sb.setRange(0, max(int((self.duration - w) * 1000), 0))
-        sb.setPageStep(max(int(w * 1000), 1))
-        sb.setSingleStep(max(int(w * 100), 1))
-        sb.setValue(int(x0 * 1000))
-        sb.blockSignals(False)
-
-    def _scrolled(self, value: int) -> None:
-        x0, x1 = self.waveform.view_span()
-        w = x1 - x0
-        self.waveform.show_span(value / 1000, value / 1000 + w)
-
-    def zoom_all(self) -> None:
-        self.waveform.show_span(0.0, self.duration)
-
-    def zoom_to_selection(self) -> None:
-        span = self.selection
-        if span is None:
-            i = self.selected_index()
-            if i is None:
-                self.ctx.status("select a stretch first (drag over the waveform or click an "
-                                "interval)")
-                return
-            iv = self.tier()[i]
-            span = (iv.start, iv.end)
-        pad = (span[1] - span[0]) * 0.1
-        self.waveform.show_span(max(span[0] - pad, 0.0), min(span[1] + pad, self.duration))
-
-    def zoom_by(self, factor: float) -> None:
-        x0, x1 = self.waveform.view_span()
-        w = min(max((x1 - x0) * factor, 0.01), self.duration)
-        c = self.cursor if x0 <= self.cursor <= x1 else (x0 + x1) / 2
-        a = min(max(c - (c - x0) * w / (x1 - x0), 0.0), max(self.duration - w, 0.0))
-        self.waveform.show_span(a, a + w)
-
-    # ---- snapping -----------------------------------------------------------------------------
-    def set_snap_mode(self, mode: str) -> None:
-        if mode not in ae.SNAP_MODES:
-            return
-        self.snap_mode = mode
-        k = ae.SNAP_MODES.index(mode)
-        if self.snap_box.currentIndex() != k:
-            self.snap_box.setCurrentIndex(k)
-        self.ctx.status(SNAP_LABELS[mode], 2500)
-
-    def cycle_snap(self) -> None:
-        modes = ae.SNAP_MODES
-        self.set_snap_mode(modes[(modes.index(self.snap_mode) + 1) % len(modes)])
-
-    def snap(self, t: float) -> float:
-        return ae.snap(t, self.snap_mode, fps=self.fps, n_frames=None,
-                       samples=self.samples, sr=self.sr or None)
 
     # ---- file choice (interactive) ------------------------------------------------------------
     def _ask_path(self, save: bool, title: str) -> str | None:

@@ -55,7 +55,7 @@ class AlignmentActions:
                              ["Shift+Right"])
         self.act_tier_up = A("Phone tier", lambda: self.set_active_tier("phones"), ["Up"])
         self.act_tier_down = A("Word tier", lambda: self.set_active_tier("words"), ["Down"])
-        self.act_zoom_sel = A("Zoom to selection", self.zoom_to_selection, ["Z"], short="Zoom sel")
+        self.act_zoom_sel = A("Zoom to selection", self.zoom_to_selection, ["Z"], short="Zoom")
         self.act_zoom_all = A("Whole recording", self.zoom_all, ["F"], short="All")
         self.act_zoom_in = A("Zoom in", lambda: self.zoom_by(0.5), ["+", "="])
         self.act_zoom_out = A("Zoom out", lambda: self.zoom_by(2.0), ["-"])
@@ -69,13 +69,16 @@ class AlignmentActions:
                             short="Delete")
         self.act_snap = A("Cycle snapping", self.cycle_snap, ["G"])
         self.act_align = A("Align automatically", self.auto_align, ["Ctrl+Shift+A"],
-                           "Align the transcript to the audio (pocketsphinx)", "Align")
+                           "Align the transcript to the audio (pocketsphinx)", "⚙ Align")
         self.act_align_all = A("Align all unaligned recordings", self.align_all, [],
                                "Align every recording with a transcript but no alignment")
         self.act_import = A("Import TextGrid…", lambda: self.import_textgrid(), ["Ctrl+Shift+I"],
-                            short="Import")
+                            short="Import…")
+        self.act_pron = A("Pronunciation list…", self.choose_pronunciations, [],
+                          "Extra pronunciations for words the dictionary lacks "
+                          "(`word PH PH ...`, ARPAbet)")
         self.act_export = A("Export TextGrid…", lambda: self.export_textgrid(), ["Ctrl+Shift+E"],
-                            short="Export")
+                            short="Export…")
         tb = self.toolbar
         for a in (self.act_prev_b, self.act_play, self.act_play_interval, self.act_stop,
                   self.act_next_b):
@@ -87,10 +90,10 @@ class AlignmentActions:
         tb.addSeparator()
         for a in (self.act_edit, self.act_split, self.act_merge, self.act_insert, self.act_delete):
             tb.addAction(a)
-        tb.addWidget(self.snap_box)
-        tb.addSeparator()
+        self.file_bar.addWidget(self.snap_box)
+        self.file_bar.addSeparator()
         for a in (self.act_align, self.act_import, self.act_export):
-            tb.addAction(a)
+            self.file_bar.addAction(a)
 
     def shortcut_help(self) -> list[tuple[str, str]]:
         return list(SHORTCUTS)
@@ -313,12 +316,23 @@ class AlignmentActions:
     def import_textgrid(self, path=None, phone_tier: str | None = None,
                         word_tier: str | None = None, alphabet: str = "auto") -> bool:
         """Replace the alignment by a TextGrid's (one undo step); refused files change nothing."""
-        from core.alignment_import import import_textgrid
+        from core.alignment_import import guess_tiers, import_textgrid
         if not self._editable():
             return False
-        path = path or self._ask_path(False, "Import TextGrid")
-        if not path:
-            return False
+        if path is None:                  # interactive: ask for the file, then its tiers
+            path = self._ask_path(False, "Import TextGrid")
+            if not path:
+                return False
+            from app.workspaces.alignment_dialogs import ask_import_options
+            try:
+                names, p_guess, w_guess = guess_tiers(path)
+            except BadInput as exc:
+                self._error("Import TextGrid", exc)
+                return False
+            choice = ask_import_options(self.window(), Path(path).name, names, p_guess, w_guess)
+            if choice is None:
+                return False
+            phone_tier, word_tier, alphabet = choice.phone_tier, choice.word_tier, choice.alphabet
         try:
             al, problems = import_textgrid(path, phone_tier, word_tier, alphabet,
                                            track_end=self.duration if self.samples is not None
@@ -356,6 +370,24 @@ class AlignmentActions:
         from core.alignment import read_pronunciations
         path = self.ctx.settings.value("alignment/pronunciations", "")
         return read_pronunciations(path) if path else None
+
+    def choose_pronunciations(self, path: str | None = None) -> None:
+        """Use a pronunciation list for automatic alignment (checked now; remembered)."""
+        from PySide6.QtWidgets import QFileDialog
+
+        from core.alignment import read_pronunciations
+        if path is None:
+            path, _ = QFileDialog.getOpenFileName(self.window(), "Pronunciation list", "",
+                                                  "Pronunciations (*.dict *.txt);;All files (*)")
+            if not path:
+                return
+        try:
+            n = len(read_pronunciations(path))
+        except BadInput as exc:
+            self._error("Pronunciation list", exc)
+            return
+        self.ctx.settings.setValue("alignment/pronunciations", str(path))
+        self.ctx.status(f"using {n} extra pronunciation(s) from {Path(path).name}")
 
     def auto_align(self) -> None:
         """Align this recording's transcript in the worker; the result is one undo step."""

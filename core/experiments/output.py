@@ -128,7 +128,7 @@ def write_output(out_dir: Path, out: "ExperimentOutput") -> list[Path]:
 def curve_plot(out: "ExperimentOutput") -> PlotData | None:
     """The curve of a sweep or of the training-size experiment (Figs 7.1–7.3)."""
     xkey = {"training-size": "n_train", "sweep-occupancy": "min_occupancy",
-            "sweep-improvement": "min_improvement"}.get(out.kind)
+            "sweep-improvement": "min_improvement", "sweep-eps": "eps_rel"}.get(out.kind)
     if xkey is None:
         return None
     series = []
@@ -153,6 +153,11 @@ def curve_plot(out: "ExperimentOutput") -> PlotData | None:
         return PlotData(f"{split.get('n_subsets')}-fold CV RMSE vs minimum occupancy",
                         "min_occupancy", "CV RMSE (mean over channels)", series, xlog=True,
                         xticks=xs)
+    if out.kind == "sweep-eps":
+        xs = sorted({float(r[xkey]) for r in out.rows})
+        return PlotData(f"{split.get('n_subsets')}-fold CV RMSE of SS-CART vs its regulariser",
+                        "eps_rel (fraction of the root variance)", "CV RMSE (mean over channels)",
+                        series, xlog=True, xticks=xs)
     return PlotData(f"{split.get('n_subsets')}-fold CV RMSE vs minimum improvement "
                     "(at each tree's best occupancy)",
                     "min_improvement (fraction of the root deviation)",

@@ -109,23 +109,9 @@ def n_leaves(predictor) -> float:
     """Mean leaves per channel tree (NaN for the static viseme)."""
     if isinstance(predictor, RegressionTreeBaseline):
         return float(np.mean(predictor.n_leaves))
-    for name in ("n_leaves", "leaf_counts"):
-        v = getattr(predictor, name, None)
-        if v is not None:
-            v = v() if callable(v) else v
-            return float(np.mean(list(v.values()) if isinstance(v, dict) else v))
     trees = getattr(predictor, "trees", None)
     if trees:
-        counts = []
-        for t in (trees.values() if isinstance(trees, dict) else trees):
-            leaves = getattr(t, "n_leaves", None)
-            if leaves is None:
-                nodes = getattr(t, "nodes", None)
-                leaves = sum(1 for nd in nodes if getattr(nd, "is_leaf", False)) if nodes else None
-            if leaves is not None:
-                counts.append(leaves() if callable(leaves) else leaves)
-        if counts:
-            return float(np.mean(counts))
+        return float(np.mean([len(t.leaves) for t in trees]))
     return float("nan")
 
 
@@ -249,7 +235,7 @@ def run_tasks(data: ExperimentData, tasks: Sequence[Task], jobs: int = 1,
         # costly tasks (many training utterances, small occupancy) first, dealt round-robin into
         # chunks so both workers stay busy; chunks keep the data transfer per call low
         order = sorted(tasks, key=lambda t: (-len(t.train), t.settings.min_occupancy, t.key))
-        n_chunks = min(total, max(jobs * 6, 1))
+        n_chunks = min(total, max(jobs * 24, 1))     # a few seconds each: prompt progress/Ctrl-C
         chunks = [order[i::n_chunks] for i in range(n_chunks)]
         done = 0
         job.step(0, total, label)

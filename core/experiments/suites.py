@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, Sequence
@@ -18,8 +19,12 @@ from .protocol import (ALGORITHMS, BASELINES, DEFAULT_EPS_REL, DEFAULT_IMPROVEME
                        training_sizes)
 from .runner import ExperimentData, Settings, Task, TaskResult, merge, prepare, run_tasks
 
-Kind = Literal["training-size", "sweep-occupancy", "sweep-improvement", "final", "all"]
-KINDS: tuple[str, ...] = ("training-size", "sweep-occupancy", "sweep-improvement", "final", "all")
+Kind = Literal["training-size", "sweep-occupancy", "sweep-improvement", "sweep-eps", "final",
+               "all"]
+KINDS: tuple[str, ...] = ("training-size", "sweep-occupancy", "sweep-improvement", "sweep-eps",
+                          "final", "all")
+EPS_VALUES: tuple[float, ...] = (0.01, 0.03, 0.1, 0.3, 1.0)
+"""SS-CART regulariser ε_rel values of the optional sweep-eps."""
 
 
 @dataclass
@@ -38,10 +43,12 @@ class ExperimentConfig:
     eps_rel: float = DEFAULT_EPS_REL
     max_folds: int | None = None             # None: every leave-one-subset-out fold
     normalised: bool = True                  # final: also report the per-utterance normalised run
+    eps_values: tuple[float, ...] = EPS_VALUES
+    sweep_eps: bool = False                  # "all": also sweep SS-CART's ε_rel before final
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
-        for k in ("algorithms", "occupancy_values", "improvement_values", "sizes"):
+        for k in ("algorithms", "occupancy_values", "improvement_values", "sizes", "eps_values"):
             d[k] = list(d[k])
         d.pop("jobs")                        # the job count never changes a result
         return d
@@ -192,6 +199,32 @@ def sweep_improvement(occupancy: ExperimentOutput | dict, config: ExperimentConf
                             {**meta, "experiment": "sweep-improvement"}, best=best)
 
 
+def sweep_eps(data: ExperimentData, split: Split, config: ExperimentConfig,
+              tuned: dict[str, dict], job: Job | None = None) -> ExperimentOutput:
+    """Leave-one-subset-out CV over SS-CART's ε_rel at its tuned occupancy and threshold."""
+    t = tuned.get("ss-cart", {})
+    occ = int(t.get("min_occupancy", DEFAULT_OCCUPANCY))
+    imp = float(t.get("min_improvement", DEFAULT_IMPROVEMENT))
+    tasks = []
+    for eps in config.eps_values:
+        for k in _folds(split, config):
+            tasks.append(Task(("sweep-eps", float(eps), k), "ss-cart",
+                              Settings(occ, imp, float(eps)),
+                              tuple(split.without(k)), tuple(split.subsets[k]),
+                              task_seed(config.seed, "ss-cart", "fold", k), (("fold", k),)))
+    res = run_tasks(data, tasks, config.jobs, job, "sweep-eps")
+    rows = []
+    for eps in config.eps_values:
+        part = [r for r in res if r.task.settings.eps_rel == float(eps)]
+        rows.append(_summary_row({"algorithm": "ss-cart", **part[0].task.settings.as_dict(),
+                                  "folds": len(part)}, part))
+    b = min(rows, key=lambda r: (_key(r["rmse"]), r["eps_rel"]))
+    best = {"ss-cart": {"min_occupancy": occ, "min_improvement": imp,
+                        "eps_rel": float(b["eps_rel"]), "cv_rmse": b["rmse"]}}
+    return ExperimentOutput("sweep-eps", rows, [r.row() for r in res],
+                            _meta("sweep-eps", data, split, config), best=best)
+
+
 def final(data: ExperimentData, split: Split, config: ExperimentConfig, tuned: dict[str, dict],
           job: Job | None = None, normalised: ExperimentData | None = None) -> ExperimentOutput:
     """Tables 7.1/7.2: every algorithm at default and at tuned settings, trained on all
@@ -226,6 +259,12 @@ def final(data: ExperimentData, split: Split, config: ExperimentConfig, tuned: d
             r.result.as_dict()["per_channel"]
     return ExperimentOutput("final", rows, task_rows, _meta("final", data, split, config),
                             best=tuned, per_channel=per_channel)
+
+
+def _same_settings(a: dict | None, b: dict | None) -> bool:
+    """Whether two tuned-setting records agree on occupancy and threshold."""
+    return bool(a and b) and int(a.get("min_occupancy", -1)) == int(b.get("min_occupancy", -2)) \
+        and float(a.get("min_improvement", -1)) == float(b.get("min_improvement", -2))
 
 
 def _key(v) -> float:
@@ -267,7 +306,12 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
     split = make_split(data.ids, config.test_fraction, config.n_subsets, config.seed)
     outputs: list[ExperimentOutput] = []
 
+    clock = [time.perf_counter()]
+
     def emit(o: ExperimentOutput) -> ExperimentOutput:
+        now = time.perf_counter()
+        o.meta["elapsed_s"] = round(now - clock[0], 3)
+        clock[0] = now
         o.files = write_output(out_dir, o)
         outputs.append(o)
         return o
@@ -276,22 +320,36 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
         emit(training_size(data, split, config, job))
     occ_out: ExperimentOutput | dict | None = None
     imp_best = None
-    if kind in ("sweep-improvement", "final"):
+    if kind in ("sweep-improvement", "sweep-eps", "final"):
         saved = read_sidecar(out_dir, "sweep-occupancy")
         if _matching(saved, split, config) and "grid" in saved:
             occ_out = saved
-    if kind == "final":
+    if kind in ("final", "sweep-eps"):
         saved = read_sidecar(out_dir, "sweep-improvement")
         if occ_out is not None and _matching(saved, split, config):
             imp_best = saved.get("best", {})
     if occ_out is None and kind != "training-size":
         occ_out = emit(sweep_occupancy(data, split, config, job))
-    if kind in ("sweep-improvement", "all") or (kind == "final" and imp_best is None):
+    if kind in ("sweep-improvement", "all") or (kind in ("final", "sweep-eps") and
+                                                 imp_best is None):
         imp_best = emit(sweep_improvement(occ_out, config)).best
     occ_best = occ_out.best if isinstance(occ_out, ExperimentOutput) else \
         (occ_out or {}).get("best", {})
+    eps_best = None
+    if kind == "final" and "ss-cart" in (imp_best or {}):
+        saved = read_sidecar(out_dir, "sweep-eps")
+        if _matching(saved, split, config) and \
+                saved.get("config", {}).get("eps_values") == list(config.eps_values) and \
+                _same_settings(saved.get("best", {}).get("ss-cart"), imp_best["ss-cart"]):
+            eps_best = saved["best"]["ss-cart"]["eps_rel"]
+    if kind == "sweep-eps" or (kind == "all" and config.sweep_eps):
+        if "ss-cart" not in (imp_best or {}):
+            raise BadInput("sweep-eps needs SS-CART among the algorithms")
+        eps_best = emit(sweep_eps(data, split, config, imp_best, job)).best["ss-cart"]["eps_rel"]
     if kind in ("final", "all"):
         tuned = {a: dict(v) for a, v in imp_best.items()}
+        if eps_best is not None:
+            tuned["ss-cart"]["eps_rel"] = float(eps_best)
         for a in BASELINES:
             if a in occ_best:
                 tuned[a] = {"min_occupancy": occ_best[a]["min_occupancy"]}

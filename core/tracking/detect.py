@@ -82,9 +82,9 @@ _OPEN_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
 
 def to_gray(img: np.ndarray) -> np.ndarray:
-    """Grey uint8 of a BGR (or already grey) image or crop."""
+    """Grey uint8 (contiguous) of a BGR or already grey (e.g. luma) image or crop."""
     if img.ndim == 2:
-        return img
+        return img if img.flags.c_contiguous else np.ascontiguousarray(img)
     if not img.flags.c_contiguous:          # a crop: one contiguous copy first is faster
         img = np.ascontiguousarray(img)
     return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
@@ -313,6 +313,57 @@ def centroids(gray: np.ndarray, x: np.ndarray, y: np.ndarray, win: int, with_shi
     s2 = np.where(mom[:, 3] > 0, mom[:, 3], 1.0)
     shift = np.hypot(mom[:, 4] / s2 - cx, mom[:, 5] / s2 - cy)
     return out + (shift,)
+
+
+def measure(gray: np.ndarray, x, y, win: int, iters: int = 1, settle: float = 0.5
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Centroid, contrast, ok, shift and half-height area of blobs at many (finite) points.
+
+    With iters > 1 the window is re-centred on the centroid (a mean shift onto the nearest
+    blob) until every centroid lies within `settle` px of its window's centre (the round
+    window is a pixel wider than a marker's bright core, so up to 1 px off-centre is still
+    unbiased), at most `iters` passes. The half-height area is the number of pixels of the
+    round window above surround + half the peak height.
+    """
+    xs = [float(v) for v in x]
+    ys = [float(v) for v in y]
+    n = len(xs)
+    gh, gw = gray.shape
+    if n == 0 or gw < 2 * win + 5 or gh < 2 * win + 5:
+        z = np.zeros(n)
+        return np.array(xs), np.array(ys), z, np.zeros(n, bool), z, z
+    if not gray.flags.c_contiguous:
+        gray = np.ascontiguousarray(gray)
+    g = _grid(win, gw)
+    R = g.R
+    flat = gray.reshape(-1)
+    hi_x, hi_y = gw - R - 1, gh - R - 1
+    for _ in range(max(1, iters)):
+        xi = [int(math.floor(v + 0.5)) for v in xs]
+        yi = [int(math.floor(v + 0.5)) for v in ys]
+        ok = [R <= a <= hi_x and R <= b <= hi_y for a, b in zip(xi, yi)]
+        xi = [min(max(a, R), hi_x) for a in xi]
+        yi = [min(max(b, R), hi_y) for b in yi]
+        base = np.array([b * gw + a for a, b in zip(xi, yi)])[:, None]
+        ring = flat[base + g.ring]
+        mid = ring.shape[1] // 2
+        bg = np.partition(ring, mid, axis=1)[:, mid].astype(np.float32)
+        core = flat[base + g.core].astype(np.float32)
+        height = core.max(axis=1) - bg
+        wts = core - (bg + 0.5 * height)[:, None]
+        np.maximum(wts, 0.0, out=wts)
+        mom = (wts @ g.moments).tolist()
+        off = [(mm[1] / mm[0], mm[2] / mm[0]) if mm[0] > 0 else (0.0, 0.0) for mm in mom]
+        xs = [a + o[0] for a, o in zip(xi, off)]
+        ys = [b + o[1] for b, o in zip(yi, off)]
+        if all(abs(o[0]) <= settle and abs(o[1]) <= settle for o in off):
+            break
+    area = np.count_nonzero((wts > 0) & g.disc, axis=1).astype(np.float64)
+    hl = height.tolist()
+    good = np.array([o and h > 1.0 and mm[0] > 0 for o, h, mm in zip(ok, hl, mom)])
+    shift = np.array([math.hypot(mm[4] / mm[3] - o[0], mm[5] / mm[3] - o[1]) if mm[3] > 0 else 0.0
+                      for mm, o in zip(mom, off)])
+    return np.array(xs), np.array(ys), np.array(hl), good, shift, area
 
 
 def centroid_window(gray: np.ndarray, x: float, y: float, win: int

@@ -76,21 +76,31 @@ def _radius_from(areas: np.ndarray) -> float:
 
 def _auto_start(reader: VideoReader, start: int, end: int, params: TrackParams,
                 job: Job | None) -> tuple[int, np.ndarray, float]:
-    """The first clear frame: the layout is found there and again, in place, on the next frame."""
+    """The first clear frame: the layout is found there and, in place, on the next two frames.
+
+    Requiring it three times over keeps bright spots of a face without markers (highlights,
+    teeth, eyes) from passing for markers by chance.
+    """
     looser = DetectParams(unknown_size=True)
-    prev = None
+    run: list[tuple[int, object]] = []
     last = min(end, start + params.max_init_frames)
+    need = min(3, last - start)
     for i, frame in reader.iter_frames(start, last):
         if job is not None:
             job.check()
         lay = find_layout(detect(frame, None, looser))
-        if lay is not None and prev is not None:
-            shift = np.hypot(*(lay.xy - prev[1].xy).T).max()
-            if shift < 0.15 * np.hypot(*(lay.xy[5] - lay.xy[4])):
-                return prev[0], prev[1].xy, _radius_from(prev[1].area)
-        prev = (i, lay) if lay is not None else None
-    if prev is not None and last - start == 1:
-        return prev[0], prev[1].xy, _radius_from(prev[1].area)
+        if lay is None:
+            run = []
+            continue
+        if run:
+            prev = run[-1][1]
+            size = np.hypot(*(lay.xy[5] - lay.xy[4]))
+            if np.hypot(*(lay.xy - prev.xy).T).max() >= 0.15 * size:
+                run = []
+        run.append((i, lay))
+        if len(run) >= need:
+            f0, lay0 = run[0]
+            return f0, lay0.xy, _radius_from(lay0.area)
     raise BadInput(f"no face markers found in frames {start}..{last - 1}: could not find six "
                    "white markers in the expected layout (nose, lips, corners, chin)",
                    file=str(reader.path),
@@ -194,7 +204,7 @@ def track_video(path: str | Path, init: dict[str, tuple[float, float]] | None = 
     """
     t0 = time.perf_counter()
     params = params or TrackParams()
-    reader = VideoReader(path, cache_size=2)
+    reader = VideoReader(path, cache_size=2, luma=True)
     try:
         n = reader.n_frames
         start = int(start)
@@ -236,12 +246,31 @@ def track_video(path: str | Path, init: dict[str, tuple[float, float]] | None = 
                                    f"({reader.stop_reason}); tracked up to frame "
                                    f"{reader.stopped_at - 1}")
         _summarise(report, track, start, end)
+        _check_plausible(track, start, end, reader, report)
         report.seconds = round(time.perf_counter() - t0, 3)
         if job is not None:
             job.step(total, total, "tracking done")
         return TrackResult(track, report)
     finally:
         reader.release()
+
+
+def _check_plausible(track: MarkerTrack, a: int, b: int, reader: VideoReader,
+                     report: TrackReport) -> None:
+    """Refuse a track that lost the markers on most frames: there were probably none."""
+    missed = 0
+    total = max(1, (b - a) * len(track.markers))
+    for (f, _m), reasons in track.flags.items():
+        if a <= f < b and _m >= 0 and "missing" in reasons:
+            missed += 1
+    seen = 1.0 - missed / total
+    if seen < 0.25:
+        raise BadInput(f"the markers were found on only {100 * seen:.0f} % of the points "
+                       f"tracked; this does not look like a video with face markers",
+                       file=str(reader.path), hint="check the video, or start with --init")
+    if seen < 0.8:
+        report.warnings.append(f"markers were not detected on {100 * (1 - seen):.0f} % of the "
+                               "points; check the flagged frames")
 
 
 def _finish(track: MarkerTrack, reader: VideoReader, a: int, b: int, params: TrackParams,
@@ -293,7 +322,7 @@ def retrack(video_path: str | Path, track: MarkerTrack, from_frame: int,
         raise BadInput(f"direction must be forward, backward or both, not {direction!r}")
     params = params or TrackParams()
     out = track.copy()
-    reader = VideoReader(video_path, cache_size=2)
+    reader = VideoReader(video_path, cache_size=2, luma=True)
     try:
         n = min(reader.n_frames, out.n_frames)
         f = int(from_frame)

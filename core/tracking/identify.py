@@ -52,34 +52,54 @@ def _roles(pts: np.ndarray) -> np.ndarray:
     return perm
 
 
-def layout_score(xy: np.ndarray, area: np.ndarray | None = None) -> np.ndarray:
-    """Badness of (K, 6, 2) candidate layouts in MARKERS order; inf where the layout is wrong."""
+def layout_score(xy: np.ndarray, area: np.ndarray | None = None,
+                 contrast: np.ndarray | None = None) -> np.ndarray:
+    """Badness of (K, 6, 2) candidate layouts in MARKERS order; inf where it is not a face.
+
+    The face frame is the nose-chin line (tilts up to 30 degrees are allowed): the lip markers
+    lie near it, one above the other and apart; the corners lie on a line across it, at the
+    height of the lips and on either side; the mouth is 0.4-1.6 times as wide as nose-chin is
+    long. All six blobs are of about the same size and brightness.
+    """
     xy = np.asarray(xy, dtype=np.float64)
     n, c, t, b, l, r = (xy[:, i] for i in range(6))
-    width = r[:, 0] - l[:, 0]
-    height = c[:, 1] - n[:, 1]
-    mid_x = 0.5 * (l[:, 0] + r[:, 0])
-    mid_y = 0.5 * (t[:, 1] + b[:, 1])
+    axis = c - n
+    height = np.hypot(axis[:, 0], axis[:, 1])
+    hs = np.maximum(height, 1e-6)
+    ux, uy = axis[:, 0] / hs, axis[:, 1] / hs               # down the face
+    vx, vy = uy, -ux                                          # across it (image left to right)
+
+    def along(p):
+        return (p[:, 0] - n[:, 0]) * ux + (p[:, 1] - n[:, 1]) * uy
+
+    def across(p):
+        return (p[:, 0] - n[:, 0]) * vx + (p[:, 1] - n[:, 1]) * vy
+
+    width = np.hypot(r[:, 0] - l[:, 0], r[:, 1] - l[:, 1])
     w = np.maximum(width, 1e-6)
-    ok = (width > 8) & (height > 8)
-    ok &= (n[:, 1] < t[:, 1]) & (t[:, 1] < b[:, 1]) & (b[:, 1] < c[:, 1])
-    ok &= (l[:, 0] < np.minimum(t[:, 0], b[:, 0]) - 0.15 * w)
-    ok &= (r[:, 0] > np.maximum(t[:, 0], b[:, 0]) + 0.15 * w)
-    ok &= (width / np.maximum(height, 1e-6) > 0.35) & (width / np.maximum(height, 1e-6) < 2.5)
-    ok &= (b[:, 1] - t[:, 1]) < 0.9 * w                      # the lips are not wider apart than wide
-    ok &= (t[:, 1] - n[:, 1]) > 0.08 * height
-    ok &= (c[:, 1] - b[:, 1]) > 0.08 * height
-    dev_mid = np.abs(np.stack([n[:, 0], c[:, 0], t[:, 0], b[:, 0]], 1) - mid_x[:, None]) / w[:, None]
-    ok &= dev_mid.max(axis=1) < 0.25
-    corner_dy = np.abs(np.stack([l[:, 1], r[:, 1]], 1) - mid_y[:, None]) / w[:, None]
-    ok &= corner_dy.max(axis=1) < 0.35
-    ok &= np.abs(l[:, 1] - r[:, 1]) < 0.4 * w
-    score = dev_mid.sum(axis=1) + corner_dy.sum(axis=1)
+    at, ab, al, ar = along(t), along(b), along(l), along(r)
+    xt, xb, xl, xr = across(t), across(b), across(l), across(r)
+    ok = (width > 8) & (height > 8) & (uy > np.cos(np.radians(30)))
+    ok &= (0.4 < width / hs) & (width / hs < 1.6)
+    ok &= (at > 0.08 * height) & (ab - at > 0) & (ab < 0.92 * height)
+    ok &= (ab - at) < 0.8 * w
+    ok &= (np.abs(xt) < 0.12 * w) & (np.abs(xb) < 0.12 * w)          # lips on the midline
+    ok &= (xl < -0.3 * w) & (xr > 0.3 * w)                           # corners on either side
+    corner_tilt = np.abs(ar - al) / w                                 # corner line across the face
+    ok &= corner_tilt < np.tan(np.radians(20))
+    lo, hi = at - 0.3 * w, ab + 0.3 * w
+    ok &= (al > lo) & (al < hi) & (ar > lo) & (ar < hi)
+    score = (np.abs(xt) + np.abs(xb)) / w + corner_tilt + np.abs(0.5 * (al + ar) - 0.5 * (at + ab)) / w
     if area is not None:
         a = np.asarray(area, dtype=np.float64)
         ratio = a.max(axis=1) / np.maximum(a.min(axis=1), 1e-6)
-        ok &= ratio < 2.6                                     # all markers are the same size
+        ok &= ratio < 2.2                                     # all markers are the same size
+        radius = np.sqrt(np.median(a, axis=1) / np.pi)
+        ok &= (ab - at) > 2.2 * radius                        # lip markers apart, not one blob
         score = score + 0.2 * np.log(ratio)
+    if contrast is not None:
+        cc = np.asarray(contrast, dtype=np.float64)
+        ok &= cc.min(axis=1) > 0.35 * cc.max(axis=1)          # and about as bright
     return np.where(ok, score, np.inf)
 
 
@@ -95,7 +115,7 @@ def find_layout(det: Detections, max_candidates: int = 18) -> Layout | None:
     pts = m.xy[combos]
     perm = _roles(pts)
     sel = np.take_along_axis(combos, perm, axis=1)
-    scores = layout_score(m.xy[sel], m.area[sel])
+    scores = layout_score(m.xy[sel], m.area[sel], m.contrast[sel])
     best = int(np.argmin(scores))
     if not np.isfinite(scores[best]):
         return None

@@ -18,9 +18,8 @@ from scipy.optimize import linear_sum_assignment
 
 from core.model import PointStatus
 
-from .detect import DetectParams, blob_shape, centroids, clip_box, components, detect_gray, \
-    refine, to_gray
-from .identify import CHIN, LEFT, NOSE, RIGHT, KalmanCV, assign, flow_bridge
+from .detect import DetectParams, blob_shape, clip_box, components, measure, refine, to_gray
+from .identify import CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge
 from .qc import QCParams, geometry_problems
 
 _AUTO, _FLAGGED, _CORRECTED, _MISSING = (int(PointStatus.AUTO), int(PointStatus.FLAGGED),
@@ -35,12 +34,13 @@ class TrackParams:
     accel_sigma_frac: float = 0.04   # Kalman process noise, px/frame^2, per px of face scale
     damping: float = 0.5             # velocity decay of the Kalman model per frame
     gate_sigma: float = 4.0          # gate = gate_sigma * innovation sigma, clipped to
-    gate_min_frac: float = 0.2       # [min, max] x face scale (nose-chin distance at the start);
+    gate_min_frac: float = 0.17      # [min, max] x face scale (nose-chin distance at the start);
     gate_max_frac: float = 0.35      # speech moves the jaw up to ~0.12 of it in one frame
-    roi_margin: float = 4.0          # added around the predicted markers and their gates
+    roi_margin: float = 0.0          # added around the predicted markers and their gates
     ema: float = 0.05                # update rate of each marker's reference size and contrast
     max_gap: int = 12                # missing runs up to this long are interpolated after tracking
     max_init_frames: int = 50        # frames searched for the first clear layout
+    full_every: int = 8              # full detection at least every this many frames
     detect: DetectParams = field(default_factory=DetectParams)
     qc: QCParams = field(default_factory=QCParams)
 
@@ -76,23 +76,16 @@ class Tracker:
         self.ref_width = float(ref_width) if ref_width else w
         self._widths: list[float] = [] if ref_width else [w]
         gray = to_gray(frame)
-        half, contrast = blob_shape(gray, xy0[:, 0], xy0[:, 1], self.win)
-        self.ref_halfarea = np.maximum(half, 1.0)     # area above half height (flow check)
-        ref_contrast = np.maximum(contrast, self.dp.min_contrast)
-        ref_area = np.full(self.m, np.pi * radius * radius)   # thresholded blob area
-        det = detect_gray(gray, (0, 0), self.dp)
-        mk = np.flatnonzero(det.marker_like)
-        if len(mk):
-            match, _ = assign(xy0, np.full(self.m, max(2.0, radius)), det.xy[mk])
-            ok = match >= 0
-            ref_area[ok] = det.area[mk[match[ok]]]
-            ref_contrast[ok] = det.contrast[mk[match[ok]]]
-        self.ref_area = ref_area.tolist()
-        self.ref_contrast = ref_contrast.tolist()
+        _, _, contrast, _, _, half = measure(gray, xy0[:, 0], xy0[:, 1], self.win)
+        # each marker's own look: contrast and area above half height, updated as it goes
+        self.ref_halfarea = np.maximum(half, 1.0).tolist()
+        self.ref_contrast = np.maximum(contrast, self.dp.min_contrast).tolist()
         self.prev_frame = frame
         self.prev_xy = xy0.tolist()
         self._gmin = params.gate_min_frac * self.scale
         self._gmax = params.gate_max_frac * self.scale
+        self._clean = False                           # last frame all AUTO: fast path allowed
+        self._since_full = 0
 
     # ------------------------------------------------------------------------------------------
     def gates(self) -> list[float]:
@@ -102,15 +95,64 @@ class Tracker:
 
     def step(self, frame: np.ndarray, fixed: dict[int, np.ndarray] | None = None) -> StepResult:
         """Track one new frame; `fixed` maps marker index to a trusted (corrected) position."""
-        m = self.m
-        win = self.win
-        r = self.radius
-        q = self.p.qc
         pred = self.kf.predict()
         gate = self.gates()
         if fixed:
             for i, pos in fixed.items():
                 pred[i] = (float(pos[0]), float(pos[1]))
+        if not fixed and self._clean and self._since_full < self.p.full_every:
+            out = self._follow(frame, pred, gate)
+            if out is not None:
+                self._since_full += 1
+                return self._finish(frame, pred, gate, None, *out)
+        self._since_full = 0
+        return self._finish(frame, pred, gate, fixed, *self._detect(frame, pred, gate, fixed))
+
+    def _follow(self, frame, pred, gate):
+        """Fast path: follow every marker from its prediction by a mean shift, no detection.
+
+        Returns the per-marker measurements, or None as soon as one marker does not look like
+        itself (then the frame goes through full detection and assignment).
+        """
+        win = self.win
+        pad = win + 8                            # the window (win + 2) and a little room to move
+        x0 = math.floor(min(p[0] for p in pred) - pad)
+        y0 = math.floor(min(p[1] for p in pred) - pad)
+        x1 = math.ceil(max(p[0] for p in pred) + pad) + 1
+        y1 = math.ceil(max(p[1] for p in pred) + pad) + 1
+        x0, y0, x1, y1 = clip_box((x0, y0, x1, y1), self.size)
+        gray = to_gray(frame[y0:y1, x0:x1])
+        cx, cy, hh, ok, sh, ar = measure(gray, [p[0] - x0 for p in pred],
+                                         [p[1] - y0 for p in pred], win, iters=4, settle=1.0)
+        if not ok.all() or (sh > self.p.qc.distractor_shift).any():
+            return None
+        xs = (cx + x0).tolist()
+        ys = (cy + y0).tolist()
+        hh = hh.tolist()
+        ar = ar.tolist()
+        m = self.m
+        for i in range(m):
+            rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
+            if not (0.6 * rc <= hh[i] <= 1.8 * rc and 0.65 * ra <= ar[i] <= 1.6 * ra):
+                return None
+            dx, dy = xs[i] - pred[i][0], ys[i] - pred[i][1]
+            if dx * dx + dy * dy > gate[i] * gate[i]:
+                return None
+        lim = (2 * self.radius) ** 2
+        for i in range(m):
+            for j in range(i + 1, m):
+                if (xs[i] - xs[j]) ** 2 + (ys[i] - ys[j]) ** 2 < lim:
+                    return None                  # two markers on one blob
+        xy = [[a, b] for a, b in zip(xs, ys)]
+        dist = [math.hypot(xs[i] - pred[i][0], ys[i] - pred[i][1]) for i in range(m)]
+        return xy, [True] * m, [False] * m, hh, ar, dist, [[] for _ in range(m)]
+
+    def _detect(self, frame, pred, gate, fixed):
+        """Full path: detect blobs in the ROI, assign them, bridge the missing ones by flow."""
+        m = self.m
+        win = self.win
+        r = self.radius
+        q = self.p.qc
         # ROI: each prediction's gate, plus room for a candidate's centroid window
         pad = r + win + 3 + self.p.roi_margin
         x0 = math.floor(min(p[0] - g for p, g in zip(pred, gate)) - pad)
@@ -122,15 +164,15 @@ class Tracker:
         pts = [(px - x0, py - y0, (g + r) * (g + r)) for (px, py), g in zip(pred, gate)]
         rows, cand = components(gray, self.dp, pts)
         # sub-pixel centroids of the candidates (image coordinates)
-        cands: list[list[float]] = []       # [x, y, contrast, shift, row]
+        cands: list[list[float]] = []       # [x, y, contrast, shift, row, half-height area]
         if cand:
-            cx, cy, hh, ok, sh = centroids(gray, [rows[j][0] for j in cand],
-                                           [rows[j][1] for j in cand], win, True)
+            cx, cy, hh, ok, sh, ar = measure(gray, [rows[j][0] for j in cand],
+                                             [rows[j][1] for j in cand], win)
             min_c = self.dp.min_contrast
-            for x, y, h, o, s_, j in zip(cx.tolist(), cy.tolist(), hh.tolist(), ok.tolist(),
-                                         sh.tolist(), cand):
+            for x, y, h, o, s_, a_, j in zip(cx.tolist(), cy.tolist(), hh.tolist(), ok.tolist(),
+                                             sh.tolist(), ar.tolist(), cand):
                 if o and h >= min_c:
-                    cands.append([x + x0, y + y0, h, s_, j])
+                    cands.append([x + x0, y + y0, h, s_, j, a_])
             if len(cands) > 1:
                 cands = _dedupe(cands, rows, max(r, 2.0))
         if fixed and cands:                  # a corrected point owns its blob
@@ -139,49 +181,59 @@ class Tracker:
                                              for p in fixed.values())]
         free = [i for i in range(m) if not fixed or i not in fixed]
         match, dist = _match(pred, gate, cands, free)
-
         xy = [[_NAN, _NAN] for _ in range(m)]
-        status = [_AUTO] * m
-        conf = [0.0] * m
         reasons: list[list[str]] = [[] for _ in range(m)]
+        contrast = [0.0] * m
+        area = [0.0] * m
         for i in free:
             j = match[i]
             if j >= 0:
-                xy[i] = [cands[j][0], cands[j][1]]
+                c = cands[j]
+                xy[i] = [c[0], c[1]]
+                contrast[i] = c[2]
+                area[i] = c[5]
         lost = [i for i in free if match[i] < 0]
         bridged = [False] * m
         if lost:
             self._bridge(frame, lost, pred, gate, xy, bridged, reasons)
-        if fixed:
-            for i, pos in fixed.items():
-                xy[i] = [float(pos[0]), float(pos[1])]
-                status[i] = _CORRECTED
-                conf[i] = 1.0
-        have = [match[i] >= 0 or bridged[i] for i in range(m)]
-
-        # ---- quality checks
+        measured = [match[i] >= 0 for i in range(m)]
+        # checks that need the detections: extra blobs in a gate, distractors
         used = set(j for j in match if j >= 0)
         spare = [c for j, c in enumerate(cands) if j not in used]
         for i in free:
-            if not have[i]:
+            if not (measured[i] or bridged[i]):
                 continue
             px, py = pred[i]
             g2 = gate[i] * gate[i]
             if any((c[0] - px) ** 2 + (c[1] - py) ** 2 <= g2 for c in spare):
                 reasons[i].append("extra_detection")
-            j = match[i]
-            if j < 0:
-                continue
-            c = cands[j]
-            row = rows[c[4]]
-            if c[2] < q.low_contrast * self.ref_contrast[i]:
-                reasons[i].append("low_contrast")
-            if row[2] < q.occlusion_area * self.ref_area[i]:          # partly covered
-                reasons[i].append("occlusion")
-            if c[3] > 2 * q.distractor_shift or (
-                    c[3] > q.distractor_shift and _box_near(rows, c[4], c[0] - x0, c[1] - y0,
-                                                            win + q.distractor_gap)):
-                reasons[i].append("distractor")     # teeth or a highlight pulls the centroid
+            if measured[i]:
+                c = cands[match[i]]
+                if c[3] > 2 * q.distractor_shift or (
+                        c[3] > q.distractor_shift and _box_near(rows, c[4], c[0] - x0, c[1] - y0,
+                                                                win + q.distractor_gap)):
+                    reasons[i].append("distractor")  # teeth or a highlight pulls the centroid
+        return xy, measured, bridged, contrast, area, dist, reasons
+
+    def _finish(self, frame, pred, gate, fixed, xy, measured, bridged, contrast, area, dist,
+                reasons) -> StepResult:
+        """Checks common to both paths, status and confidence, then the state update."""
+        m = self.m
+        q = self.p.qc
+        status = [_AUTO] * m
+        conf = [0.0] * m
+        if fixed:
+            for i, pos in fixed.items():
+                xy[i] = [float(pos[0]), float(pos[1])]
+                status[i] = _CORRECTED
+                conf[i] = 1.0
+        have = [measured[i] or bridged[i] for i in range(m)]
+        for i in range(m):
+            if measured[i]:
+                if contrast[i] < q.low_contrast * self.ref_contrast[i]:
+                    reasons[i].append("low_contrast")
+                if area[i] < q.occlusion_area * self.ref_halfarea[i]:      # partly covered
+                    reasons[i].append("occlusion")
         limit = q.jump_frac * self.scale
         for i in range(m):
             if have[i]:
@@ -191,52 +243,49 @@ class Tracker:
         for i in geometry_problems(xy, self.ref_width, q):
             if have[i] and "geometry" not in reasons[i]:
                 reasons[i].append("geometry")
-
-        # ---- status and confidence
-        for i in free:
+        for i in range(m):
+            if status[i] == _CORRECTED:
+                continue
             if not have[i]:
                 status[i] = _MISSING
             elif bridged[i]:
                 status[i] = _FLAGGED
                 conf[i] = 0.35
             else:
-                c = cands[match[i]]
-                c_ratio = min(c[2] / self.ref_contrast[i], 1.0)
-                a_ratio = min(rows[c[4]][2] / self.ref_area[i], 1.0)
+                c_ratio = min(contrast[i] / self.ref_contrast[i], 1.0)
+                a_ratio = min(area[i] / self.ref_halfarea[i], 1.0)
                 d_ratio = min(dist[i] / gate[i], 1.0)
                 cf = math.sqrt(c_ratio * a_ratio) * (1.0 - 0.5 * d_ratio * d_ratio)
                 if reasons[i]:
                     status[i] = _FLAGGED
                     cf *= 0.5
                 conf[i] = cf
-
-        # ---- update the filters and the reference statistics
+        # update the filters and the reference statistics
         kf = self.kf
         a = self.p.ema
-        for i in free:
-            if have[i]:
+        for i in range(m):
+            if status[i] == _CORRECTED:
+                kf.reset(i, xy[i], vel=(kf.vx[i], kf.vy[i]))
+                self.last[i] = xy[i]
+                self.last_age[i] = 0
+            elif have[i]:
                 kf.update(i, xy[i][0], xy[i][1])
                 self.last[i] = xy[i]
                 self.last_age[i] = 0
                 if status[i] == _AUTO:
-                    c = cands[match[i]]
-                    self.ref_contrast[i] += a * (c[2] - self.ref_contrast[i])
-                    self.ref_area[i] += a * (rows[c[4]][2] - self.ref_area[i])
+                    self.ref_contrast[i] += a * (contrast[i] - self.ref_contrast[i])
+                    self.ref_halfarea[i] += a * (area[i] - self.ref_halfarea[i])
             else:
                 kf.damp(i, 0.5)                               # lost: stop drifting
                 self.last_age[i] += 1
-        if fixed:
-            for i, pos in fixed.items():
-                kf.reset(i, pos, vel=(kf.vx[i], kf.vy[i]))
-                self.last[i] = xy[i]
-                self.last_age[i] = 0
-        if len(self._widths) < 10 and match[LEFT] >= 0 and match[RIGHT] >= 0:
+        if len(self._widths) < 10 and measured[LEFT] and measured[RIGHT]:
             self._widths.append(math.hypot(xy[RIGHT][0] - xy[LEFT][0],
                                            xy[RIGHT][1] - xy[LEFT][1]))
             self.ref_width = float(np.median(self._widths))
         self.prev_frame = frame
-        self.prev_xy = [xy[i] if have[i] or (fixed and i in fixed) else [kf.x[i], kf.y[i]]
+        self.prev_xy = [xy[i] if have[i] or status[i] == _CORRECTED else [kf.x[i], kf.y[i]]
                         for i in range(m)]
+        self._clean = all(s == _AUTO for s in status)
         return StepResult(np.array(xy), np.array(status, dtype=np.int8),
                           np.array(conf, dtype=np.float32), reasons)
 
@@ -263,7 +312,7 @@ class Tracker:
         cx, cy, height, ok2, _ = refine(g1, moved[:, 0], moved[:, 1], self.win)
         area, _ = blob_shape(g1, cx, cy, self.win)
         ref_c = np.array(self.ref_contrast)[idx]
-        ref_h = self.ref_halfarea[idx]
+        ref_h = np.array(self.ref_halfarea)[idx]
         real = ok & ok2 & (height >= 0.6 * ref_c) & (area >= 0.6 * ref_h)
         # a marker-shaped peak at the prediction itself? if not, something covers it
         pa, pc = blob_shape(g1, prd[:, 0] - bx0, prd[:, 1] - by0, self.win)

@@ -8,6 +8,7 @@ up to its last good frame; `stopped_at` then says where reading failed.
 """
 from __future__ import annotations
 
+import math
 import os
 from collections import OrderedDict
 from pathlib import Path
@@ -37,8 +38,16 @@ class VideoReader:
     decode_threads: int | None = None
     """FFmpeg decoding threads for new readers (None: OpenCV's default, one per core)."""
 
-    def __init__(self, path: str | Path, cache_size: int = 16) -> None:
+    def __init__(self, path: str | Path, cache_size: int = 16, luma: bool = False) -> None:
+        """Open `path`; BadInput if it is missing, empty or unreadable.
+
+        With `luma`, frames are the decoder's luma plane (2-D uint8, no colour conversion), which
+        is all the tracker needs and much cheaper; it falls back to BGR frames where the
+        decoder's native format is not planar YUV (`self.luma` says which).
+        """
         self.path = Path(path)
+        self.luma = False
+        self._quiet = False         # raw-luma captures: keep OpenCV's format warning quiet
         if not self.path.exists():
             raise BadInput("video file not found", file=str(self.path))
         if self.path.is_dir():
@@ -63,6 +72,7 @@ class VideoReader:
         self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
         self._times_ms = np.full(max(self.n_frames_claimed, 1), np.nan)
         self.cache_size = int(cache_size)
+        self.n_frames = self.n_frames_claimed if self.n_frames_claimed > 0 else 1 << 30
         first = self._goto_and_read(0)
         if first is None:
             self.release()
@@ -70,7 +80,8 @@ class VideoReader:
                            file=str(self.path))
         h, w = first.shape[:2]
         self.size = (int(w), int(h))
-        self.n_frames = self.n_frames_claimed if self.n_frames_claimed > 0 else 1 << 30
+        if luma:
+            first = self._try_luma(first)
         self._remember(0, first)
         if self.n_frames_claimed <= 0:      # container does not say: count by reading once
             self.scan()
@@ -133,9 +144,18 @@ class VideoReader:
         yield i, img
         i += 1
         while i < end:
-            hit = self._cache.get(i)
+            hit = self._cache.get(i) if self._cache else None
             if hit is not None and self._cur != i - 1:
                 img = hit
+            elif self._cur == i - 1:              # the common case: a plain sequential read
+                ok, img = self._read()
+                if not ok or img is None:
+                    self._mark_end(i, "read failed")
+                    return
+                self._cur = i
+                self._record_time(i)
+                if self.cache_size:
+                    self._remember(i, img)
             else:
                 img = self._goto_and_read(i)
                 if img is None:
@@ -174,11 +194,49 @@ class VideoReader:
         return self.n_frames
 
     # ----- internals --------------------------------------------------------------------------
-    def _open(self) -> cv2.VideoCapture:
+    def _open(self, luma: bool | None = None) -> cv2.VideoCapture:
+        luma = self.luma if luma is None else luma
+        params: list[int] = []
         if self.decode_threads:
-            return cv2.VideoCapture(str(self.path), cv2.CAP_ANY,
-                                    [cv2.CAP_PROP_N_THREADS, int(self.decode_threads)])
-        return cv2.VideoCapture(str(self.path))
+            params += [cv2.CAP_PROP_N_THREADS, int(self.decode_threads)]
+        if not luma:
+            return cv2.VideoCapture(str(self.path), cv2.CAP_ANY, params)
+        params += [cv2.CAP_PROP_CONVERT_RGB, 0]
+        self._quiet = True
+        level = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)  # "use at own risk"
+        try:
+            return cv2.VideoCapture(str(self.path), cv2.CAP_FFMPEG, params)
+        finally:
+            cv2.utils.logging.setLogLevel(level)
+
+    def _try_luma(self, first_bgr: np.ndarray) -> np.ndarray:
+        """Switch to raw luma frames if the decoder gives planar YUV; check against frame 0."""
+        level = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+        try:
+            cap = self._open(luma=True)
+            ok, y = cap.read() if cap.isOpened() else (False, None)
+        finally:
+            cv2.utils.logging.setLogLevel(level)
+        w, h = self.size
+        if not ok or y is None or y.ndim != 2 or y.shape != (h, w) or y.dtype != np.uint8:
+            cap.release()
+            self._quiet = False
+            return first_bgr
+        gray = cv2.cvtColor(first_bgr, cv2.COLOR_BGR2GRAY).astype(np.float64).ravel()
+        yy = y.astype(np.float64).ravel()
+        if gray.std() > 1 and yy.std() > 1 and np.corrcoef(gray, yy)[0, 1] < 0.98:
+            cap.release()                       # not the luma plane after all
+            self._quiet = False
+            return first_bgr
+        self._cap.release()
+        self._cap = cap
+        self.luma = True
+        self._cur = 0
+        self._cache.clear()
+        self._remember(0, y)
+        return y
 
     def _remember(self, i: int, img: np.ndarray) -> None:
         if self.cache_size <= 0:
@@ -190,14 +248,13 @@ class VideoReader:
             self._cache.popitem(last=False)
 
     def _record_time(self, i: int) -> None:
-        ms = float(self._cap.get(cv2.CAP_PROP_POS_MSEC))
+        ms = self._cap.get(cv2.CAP_PROP_POS_MSEC)
         if i >= len(self._times_ms):
             grow = np.full(max(i + 1, 2 * len(self._times_ms)) - len(self._times_ms), np.nan)
             self._times_ms = np.concatenate([self._times_ms, grow])
-        if np.isfinite(ms):
-            self._times_ms[i] = ms
-            if i == 0:
-                self._t0 = ms
+        self._times_ms[i] = ms
+        if i == 0 and math.isfinite(ms):
+            self._t0 = ms
 
     def _container_times_sane(self, ms: np.ndarray) -> bool:
         if len(ms) < 2:
@@ -216,6 +273,17 @@ class VideoReader:
             self.stop_reason = reason
         for k in [k for k in self._cache if k >= self.n_frames]:
             del self._cache[k]
+
+    def _read(self) -> tuple[bool, np.ndarray | None]:
+        """The next frame; a raw-luma capture warns about its format, so it reads quietly."""
+        if not self._quiet:
+            return self._cap.read()
+        level = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+        try:
+            return self._cap.read()
+        finally:
+            cv2.utils.logging.setLogLevel(level)
 
     def _grab(self) -> bool:
         """Decode the next frame (without converting it); keeps the index and times in step."""
@@ -269,7 +337,15 @@ class VideoReader:
     def _goto_and_read(self, i: int) -> np.ndarray | None:
         if not self._grab_to(i):
             return None
-        ok, img = self._cap.retrieve()
+        if self._quiet:
+            level = cv2.utils.logging.getLogLevel()
+            cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+            try:
+                ok, img = self._cap.retrieve()
+            finally:
+                cv2.utils.logging.setLogLevel(level)
+        else:
+            ok, img = self._cap.retrieve()
         if not ok or img is None:
             self._mark_end(i, "frame could not be decoded")
             return None

@@ -209,7 +209,9 @@ def test_import_preview_then_import(make_window, gui_corpus, prompts, tmp_path, 
 def test_settings_recent_and_layout_persist(make_window, project_path, tmp_path, prompts):
     ini = tmp_path / "layout.ini"
     w = make_window(project_path, settings_file=ini)
-    assert list(w.workspaces) == ["tracking"] and w.tabs.count() == 1
+    from app.workspaces import WORKSPACES
+    assert list(w.workspaces) == [name for name, _ in WORKSPACES]   # one tab each, no placeholders
+    assert w.tabs.count() == len(WORKSPACES)
     w.resize(711, 533)   # within the offscreen screen (800×600), which restore clamps to
     w.close()
     w2 = make_window(settings_file=ini, size=None)

@@ -1,0 +1,569 @@
+"""Models workspace: build the viseme database, train trees, evaluate, inspect fits and trees.
+
+Long work (building, training + testing, evaluating) runs in the worker; a trained model is
+stored through an undoable command. The fit view, the metrics table and the tree browser only
+show what this workspace reads from the store, and redraw when the store says it changed.
+"""
+from __future__ import annotations
+
+from PySide6.QtCore import Qt, QTimer
+from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtWidgets import QGroupBox, QScrollArea, QSplitter, QVBoxLayout, QWidget
+
+from app.commands.models import AddModel, DeleteModel, RenameModel, check_new_name, unique_name
+from app.workspaces import models_jobs as mj
+from app.workspaces.models_loader import ModelLoader
+from app.workspaces.models_panels import (STYLE, DatabasePanel, EvaluationPanel, FitPanel,
+                                          ModelsPanel, TrainPanel, model_rows)
+from core.errors import BadInput
+from widgets.metrics_table import fmt
+from widgets.tree_browser import MemberRow, TreeBrowser
+
+SHORTCUTS = [
+    ("↑ / ↓", "previous / next utterance (fit view)"), ("← / →", "previous / next channel"),
+    ("PgUp / PgDn", "previous / next stored model"), ("F", "whole utterance"),
+    ("Ctrl+T", "train (again: cancel)"), ("Ctrl+E", "evaluate the model"),
+    ("F2 / Del", "rename / delete the selected model (undoable)"),
+    ("click a red viseme", "show its leaf in the tree"), ("Enter on a member", "open it in Tracking"),
+]
+MUTED = "#8a8f98"
+
+
+class ModelsWorkspace(QWidget):
+    """Database → training → evaluation → fit and tree inspection, on the open project."""
+
+    title = "Models"
+
+    def __init__(self, ctx, parent: QWidget | None = None):
+        super().__init__(parent)
+        self.ctx = ctx
+        self.current_model = ""          # name of the selected stored model
+        self.model = None                # its core.trees.Model
+        self.meta: dict = {}             # its stored metadata (settings, split, test scores)
+        self.utterance = ""              # utterance and channel in the fit view
+        self.channel = ""
+        self.fit_data = None             # the FitPlotData shown
+        self._models: list[dict] = []
+        self._evaluations: dict[str, dict] = {}                  # stored name → result
+        self._model_cache: dict[str, tuple[str, object]] = {}   # name → (sha, Model)
+        self._utts: dict[str, object] = {}                       # id → Utterance
+        self._db = None
+        self._db_index: dict[tuple[str, int], object] = {}       # (utt, centre) → Triviseme
+        self._utt_ids: list[str] = []                             # utterances in the database
+        self._dirty = True               # reload from the store when next shown
+        self._train_job = None           # the Job of our training run, while it runs
+        self.loader = ModelLoader(self)
+        self.loader.sigLoaded.connect(self._model_loaded)
+        self._build_widgets()
+        self._build_actions()
+        ctx.sigProjectChanged.connect(self._on_project)
+        ctx.sigDatabaseChanged.connect(self._on_database)
+        ctx.sigModelsChanged.connect(self._on_models)
+        ctx.sigAlignmentChanged.connect(self._on_utterance_data)
+        ctx.sigFeaturesChanged.connect(self._on_utterance_data)
+        ctx.runner.sigBusyChanged.connect(self._update_enabled)
+        ctx.session.sigRecordingChanged.connect(self._follow_session)
+        self._on_project()
+
+    # ---- layout -------------------------------------------------------------------------------
+    def _build_widgets(self) -> None:
+        self.setStyleSheet(STYLE)
+        self.db_panel = DatabasePanel()
+        self.train_panel = TrainPanel()
+        self.models_panel = ModelsPanel()
+        self.models_table = self.models_panel.table
+        side = QWidget()
+        sl = QVBoxLayout(side)
+        sl.setContentsMargins(0, 0, 4, 0)
+        sl.addWidget(self.db_panel)
+        sl.addWidget(self.train_panel)
+        sl.addWidget(self.models_panel, 1)
+        scroll = QScrollArea()
+        scroll.setWidget(side)
+        scroll.setWidgetResizable(True)
+        scroll.setFrameShape(QScrollArea.Shape.NoFrame)
+        scroll.setMinimumWidth(side.minimumSizeHint().width()
+                               + scroll.verticalScrollBar().sizeHint().width() + 2)
+        scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.fit_panel = FitPanel()
+        self.fit = self.fit_panel.fit
+        self.eval_panel = EvaluationPanel()
+        self.metrics = self.eval_panel.metrics
+        self.tree_browser = TreeBrowser()
+        tree_box = QGroupBox("Tree")
+        QVBoxLayout(tree_box).addWidget(self.tree_browser)
+        bottom = QSplitter(Qt.Orientation.Horizontal)
+        bottom.addWidget(self.eval_panel)
+        bottom.addWidget(tree_box)
+        bottom.setSizes([440, 400])
+        right = QSplitter(Qt.Orientation.Vertical)
+        right.addWidget(self.fit_panel)
+        right.addWidget(bottom)
+        right.setStretchFactor(0, 1)
+        right.setSizes([480, 420])
+        self.splitter = right
+        main = QSplitter(Qt.Orientation.Horizontal)
+        main.addWidget(scroll)
+        main.addWidget(right)
+        main.setStretchFactor(1, 1)
+        main.setSizes([scroll.minimumWidth(), 1000])
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(4, 2, 4, 4)
+        lay.addWidget(main)
+
+        self.db_panel.build.clicked.connect(self.build_database)
+        self.train_panel.train.clicked.connect(self.train)
+        self.train_panel.algorithm.currentIndexChanged.connect(self._suggest_name)
+        self.models_table.sigModelSelected.connect(self.select_model)
+        self.models_table.sigRenameRequested.connect(self.rename_model)
+        self.models_table.sigDeleteRequested.connect(self.delete_model)
+        self.models_panel.delete.clicked.connect(lambda: self.delete_model(self.current_model))
+        self.fit_panel.sigUtteranceChanged.connect(self.set_utterance)
+        self.fit_panel.sigChannelChanged.connect(self.set_channel)
+        self.eval_panel.subset.currentIndexChanged.connect(lambda _i: self._show_evaluation())
+        self.eval_panel.evaluate.clicked.connect(self.evaluate)
+        self.fit.sigPieceClicked.connect(self._piece_clicked)
+        self.fit.sigTimeChanged.connect(self._cursor_moved)
+        self.tree_browser.sigLeafSelected.connect(self._leaf_selected)
+        self.tree_browser.sigMemberActivated.connect(self.open_member)
+        self.tree_browser.sigFindRequested.connect(self.find_leaf)
+
+    def _action(self, text: str, slot, keys=()) -> QAction:
+        a = QAction(text, self)
+        if keys:
+            a.setShortcuts([QKeySequence(k) for k in keys])
+            a.setToolTip(f"{text}  ({keys[0]})")
+        a.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
+        a.triggered.connect(lambda _checked=False: slot())
+        self.addAction(a)
+        return a
+
+    def _build_actions(self) -> None:
+        self.act_prev_model = self._action("Previous model", lambda: self.step_model(-1),
+                                           ["PgUp"])
+        self.act_next_model = self._action("Next model", lambda: self.step_model(1), ["PgDown"])
+        self.act_train = self._action("Train / cancel training", self.train, ["Ctrl+T"])
+        self.act_eval = self._action("Evaluate model", self.evaluate, ["Ctrl+E"])
+        self.act_build = self._action("Build viseme database", self.build_database)
+        self.act_delete = self._action("Delete model", lambda: self.delete_model(
+            self.current_model))
+        self.act_rename = self._action("Rename model", self.models_panel.edit_name)
+
+    def menu_actions(self) -> list[QAction | None]:
+        return [self.act_build, None, self.act_train, self.act_eval, None, self.act_rename,
+                self.act_delete, None, self.act_prev_model, self.act_next_model, None,
+                *self.fit_panel.actions_]
+
+    def shortcut_help(self) -> list[tuple[str, str]]:
+        return list(SHORTCUTS)
+
+    # ---- workspace API ------------------------------------------------------------------------
+    def set_recording(self, rec_id: str) -> None:
+        """Show utterance `rec_id` in the fit view (if it is in the database)."""
+        self._ensure_loaded()
+        if rec_id in self._utt_ids:
+            self.set_utterance(rec_id)
+        else:
+            self.ctx.status(f"{rec_id} is not in the viseme database")
+
+    def set_frame(self, n: int) -> None:
+        """Put the fit view's cursor at frame `n` of its utterance."""
+        p = self.ctx.project
+        rec = p.recording(self.utterance) if p is not None and self.utterance else None
+        t = int(n) / (rec.fps if rec is not None and rec.fps else 25.0)
+        self.fit.set_time(t)
+        self._cursor_moved(t)
+
+    # ---- loading from the store ---------------------------------------------------------------
+    def showEvent(self, event) -> None:
+        super().showEvent(event)
+        if self._dirty:
+            QTimer.singleShot(0, self._ensure_loaded)
+        self.fit.setFocus()
+
+    def _ensure_loaded(self) -> None:
+        if self._dirty:
+            self._dirty = False
+            self._reload_database()
+            self._reload_models()
+
+    def _on_project(self) -> None:
+        self._model_cache.clear()
+        self._utts.clear()
+        self._db, self._db_index, self._utt_ids, self._models = None, {}, [], []
+        self.current_model, self.model, self.meta, self.utterance = "", None, {}, ""
+        self._dirty = True
+        if self.isVisible() or self.ctx.project is None:
+            self._ensure_loaded()
+        self._update_enabled()
+
+    def _on_database(self) -> None:
+        self._dirty = True
+        if self.isVisible():
+            self._ensure_loaded()
+
+    def _on_models(self) -> None:
+        if not self._dirty:
+            self._reload_models()
+        elif self.isVisible():
+            self._ensure_loaded()
+
+    def _on_utterance_data(self, rec_id: str) -> None:
+        self._utts.pop(rec_id, None)
+        if rec_id == self.utterance and not self._dirty:
+            self._update_fit()
+
+    def _reload_database(self) -> None:
+        p = self.ctx.project
+        self._db = p.load_viseme_db() if p is not None else None
+        self._db_index = {}
+        if self._db is None or len(self._db) == 0:
+            self._utt_ids = []
+            self.db_panel.show_summary(None, len(p.recordings()) if p is not None else 0)
+        else:
+            self._utt_ids = self._db.utterance_ids()
+            self.db_panel.show_summary(mj.database_summary(self._db, p.viseme_db_report()))
+
+    def _reload_models(self) -> None:
+        p = self.ctx.project
+        before = {m["name"] for m in self._models}
+        models = p.models() if p is not None else []
+        models.sort(key=lambda m: (str(m["meta"].get("trained_at") or m["created"]), m["name"]))
+        self._models = models
+        self._evaluations = {e["name"]: e["result"] for e in p.evaluations()} if p else {}
+        names = [m["name"] for m in models]
+        appeared = [n for n in names if n not in before]
+        # a model that just appeared (trained, restored, renamed) becomes the selected one
+        want = appeared[-1] if appeared else (
+            self.current_model if self.current_model in names else (names[-1] if names else ""))
+        self.models_table.set_rows(model_rows(models), want)
+        self.models_panel.count.setText(f"{len(names)} model(s)" if names else "none yet")
+        self._suggest_name()
+        self.select_model(want, force=want != self.current_model or self.model is None)
+
+    def stop(self) -> None:
+        """Let a model still being parsed finish (the window is closing)."""
+        self.loader.wait()
+
+    # ---- model selection ----------------------------------------------------------------------
+    def select_model(self, name: str, force: bool = True) -> None:
+        """Make stored model `name` the one the fit view, evaluation and tree show.
+
+        A model not parsed yet is loaded in the background; the views follow when it arrives.
+        """
+        if name == self.current_model and not force:
+            return
+        self.current_model = name
+        self.meta = next((m["meta"] for m in self._models if m["name"] == name), {})
+        sha = str(self.meta.get("sha", ""))
+        hit = self._model_cache.get(name)
+        self.model = hit[1] if hit is not None and sha and hit[0] == sha else None
+        if name and self.model is None and self.ctx.project is not None:
+            self.loader.load(self.ctx.project, name, sha)
+        if self.models_table.current_name() != name:
+            self.models_table.blockSignals(True)
+            self.models_table.select(name)
+            self.models_table.blockSignals(False)
+        self._apply_model()
+
+    def _model_loaded(self, name: str, sha: str, model, error: str) -> None:
+        if model is None:
+            if name == self.current_model:
+                self.ctx.status(f"cannot load model {name}: {error}", 0)
+                self._update_fit()
+            return
+        self._model_cache[name] = (sha, model)
+        if name == self.current_model and self.model is None \
+                and sha == str(self.meta.get("sha", "")):
+            self.model = model
+            self._apply_model()
+
+    def _apply_model(self) -> None:
+        """Point the channel box, utterance list, evaluation, tree and fit at the model."""
+        chans = self._channels()
+        if self.channel not in chans:
+            self.channel = chans[0] if chans else ""
+        self.fit_panel.set_channels(chans, self.channel)
+        self._fill_utterances()
+        self._show_evaluation()
+        self._update_tree()
+        self._update_fit()
+        self._update_enabled()
+
+    def step_model(self, delta: int) -> None:
+        names = self.models_table.names
+        if names:
+            k = names.index(self.current_model) if self.current_model in names else -1
+            self.models_table.select(names[max(0, min(len(names) - 1, k + delta))])
+
+    def _fill_utterances(self) -> None:
+        """Held-out utterances first, each with its test RMSE on the current channel."""
+        items = mj.utterance_items(self._utt_ids, self.meta, self.channel)
+        ids = [u for u, _label in items]
+        if self.utterance not in ids:
+            self.utterance = ids[0] if ids else ""
+        self.fit_panel.set_utterances(items, self.utterance)
+
+    # ---- fit view -----------------------------------------------------------------------------
+    def set_utterance(self, uid: str) -> None:
+        if uid != self.utterance and uid in self._utt_ids:
+            self.utterance = uid
+            self.fit_panel.select(self.fit_panel.utterances, uid)
+            self._update_fit()
+
+    def _channels(self) -> list[str]:
+        """The selected model's channels (from its metadata while it is still loading)."""
+        if self.model is not None:
+            return list(self.model.channels)
+        return [str(c) for c in self.meta.get("channels", [])]
+
+    def set_channel(self, channel: str) -> None:
+        if channel != self.channel and channel in self._channels():
+            self.channel = channel
+            self.fit_panel.select(self.fit_panel.channels, channel)
+            self._fill_utterances()
+            self._update_tree()
+            self._update_fit()
+
+    def _follow_session(self, rec_id: str) -> None:
+        if rec_id and not self._dirty:
+            self.set_utterance(rec_id)
+
+    def _utterance_data(self, uid: str):
+        u = self._utts.get(uid)
+        if u is None:
+            u = self._utts[uid] = self.ctx.project.utterance(uid)
+        return u
+
+    def _update_fit(self) -> None:
+        from core.plots import fit_plot_data
+        self.fit_data, msg, tag = None, "", ""
+        if self.ctx.project is None:
+            msg = "Open a project (File ▸ Open, Ctrl+O)"
+        elif not self._utt_ids:
+            msg = "No viseme database yet: press “Build database”"
+        elif self.model is None and self.current_model and self.loader.busy:
+            msg = f"Loading model “{self.current_model}” …"
+        elif self.model is None:
+            msg = ("No model selected: train one (Ctrl+T) or pick one from the list"
+                   if not self.current_model else f"Model “{self.current_model}” did not load")
+        elif not self.utterance or not self.channel:
+            msg = "Pick an utterance and a channel"
+        else:
+            try:
+                self.fit_data = fit_plot_data(self.model, self._utterance_data(self.utterance),
+                                              self.channel, beta=float(self.meta.get("beta", 0.5)),
+                                              model_label=self.current_model)
+            except BadInput as exc:
+                msg = str(exc)
+            held = self.utterance in (self.meta.get("split") or {}).get("test", [])
+            tag = (f" <span style='color:{'#ffd166' if held else MUTED}'>"
+                   f"{'held-out' if held else 'training'}</span>")
+        self.fit.set_data(self.fit_data, msg)
+        if self.fit_data is not None:
+            self._cursor_moved(self.fit.time)
+        self.fit_panel.title.setText(
+            f"<b>Fit</b>  {self.current_model}" + (f"  ·  {self.utterance}{tag}  ·  {self.channel}"
+                                                  if self.fit_data is not None else ""))
+
+    def _piece_clicked(self, k: int) -> None:
+        """A viseme in the fit view was clicked: show the leaf it came from."""
+        if self.fit_data is not None and 0 <= k < len(self.fit_data.pieces):
+            self._show_leaf_of(self.fit_data.pieces[k].triphone)
+
+    def _cursor_moved(self, t: float) -> None:
+        """The tree follows the cursor: the leaf of the viseme centred on the phone under it."""
+        k = self.fit.phone_at(t)
+        if self.fit_data is not None and 0 <= k < len(self.fit_data.pieces):
+            self.fit.highlight_piece(k)
+            self._show_leaf_of(self.fit_data.pieces[k].triphone, quiet=True)
+
+    # ---- tree browser -------------------------------------------------------------------------
+    def _update_tree(self) -> None:
+        if self.model is None or self.channel not in self.model.channels:
+            self.tree_browser.set_tree(None, (), message="loading the model …"
+                                       if self.current_model and self.loader.busy else "")
+        else:
+            self.tree_browser.set_tree(self.model.tree(self.channel), self.model.questions)
+
+    def _leaf_selected(self, node: int) -> None:
+        if node < 0 or self.model is None:
+            self.tree_browser.set_members([])
+            return
+        if not self._db_index and self._db is not None:
+            self._db_index = {(t.utterance, int(t.index)): t for t in self._db.items}
+        rows = []
+        for utt, idx in self.model.tree(self.channel).nodes[node].members:
+            t = self._db_index.get((utt, int(idx)))
+            rows.append(MemberRow(utt, int(idx), None if t is None else t.triphone,
+                                  None if t is None else t.times[1],
+                                  None if t is None else t.times[2]))
+        self.tree_browser.set_members(rows)
+
+    def _show_leaf_of(self, triphone: tuple[str, str, str], quiet: bool = False) -> None:
+        c = list(self.model.channels).index(self.channel)
+        leaf = self.model.leaves_for([triphone])[0][c]
+        self.tree_browser.select_node(leaf.node)
+        if quiet:
+            return
+        left, centre, right = triphone
+        self.ctx.status(f"{left}-{centre}+{right} → leaf {leaf.node} of {self.channel} "
+                        f"({leaf.count} trivisemes)")
+
+    def find_leaf(self, text: str) -> None:
+        """Select the leaf the triphone `l-c+r` (or a lone phone) reaches."""
+        if self.model is None:
+            return
+        try:
+            self._show_leaf_of(mj.parse_triphone(text))
+        except BadInput as exc:
+            self.ctx.status(str(exc))
+
+    def open_member(self, utt: str, index: int) -> None:
+        """Open a leaf member's recording at its centre phone in the tracking workspace."""
+        p = self.ctx.project
+        if p is None or utt not in {r.id for r in p.recordings()}:
+            self.ctx.status(f"{utt} is no longer in the project")
+            return
+        t = self._db_index.get((utt, int(index)))
+        s = self.ctx.session
+        s.set_recording(utt)
+        if t is not None:
+            s.set_frame(int(round(t.times[1] * s.fps)))
+        win = self.ctx.window
+        if win is not None and "tracking" in getattr(win, "workspaces", {}):
+            win.set_workspace("tracking")
+
+    # ---- evaluation ---------------------------------------------------------------------------
+    def _stored_evaluation(self, subset: str) -> dict | None:
+        """The newest evaluation of this very model (same JSON) on `subset`, if any."""
+        res = self._evaluations.get(mj.evaluation_key(self.current_model, subset))
+        if res is not None and res.get("sha") == self.meta.get("sha"):
+            return res
+        return self.meta.get("test") if subset == "test" else None
+
+    def _show_evaluation(self) -> None:
+        has = bool(self.current_model) and self.ctx.project is not None
+        self.eval_panel.show_result(
+            self._stored_evaluation(self.eval_panel.subset_key) if has else None, has)
+
+    def evaluate(self) -> None:
+        """Score the selected model on the chosen list, in the worker."""
+        if self.model is None or not self._can_start():
+            return
+        subset = self.eval_panel.subset_key
+        project, name, model, meta = self.ctx.project, self.current_model, self.model, self.meta
+
+        def done(result: dict) -> None:
+            if self.ctx.project is project:
+                project.save_evaluation(mj.evaluation_key(name, subset), result)
+                self._evaluations[mj.evaluation_key(name, subset)] = result
+                if self.current_model == name:
+                    self._show_evaluation()
+        self.ctx.runner.run(f"Evaluating {name} on the {dict(mj.SUBSETS)[subset]}",
+                            lambda job: mj.evaluate_job(project, name, model, meta, subset, job),
+                            on_done=done, on_failed=self._job_failed)
+
+    # ---- long jobs and edits ------------------------------------------------------------------
+    def _can_start(self) -> bool:
+        if self.ctx.project is None:
+            return False
+        if self.ctx.runner.busy:
+            self.ctx.status(f"wait for “{self.ctx.runner.label}” to finish (or cancel it)")
+            return False
+        return True
+
+    def build_database(self) -> None:
+        """Rebuild the project's viseme database in the worker."""
+        if not self._can_start():
+            return
+        from core.project_ops import build_database
+        project = self.ctx.project
+        self.ctx.runner.run("Building the viseme database",
+                            lambda job: build_database(project, job=job),
+                            on_done=lambda rep: self.ctx.status(
+                                f"viseme database: {rep.n_trivisemes} trivisemes of "
+                                f"{rep.n_utterances} utterances"),
+                            on_failed=self._job_failed)
+
+    def _suggest_name(self, *_a) -> str:
+        alg = str(self.train_panel.algorithm.currentData())
+        names = {m["name"] for m in self._models}
+        k = 1
+        while f"{alg} {k}" in names:
+            k += 1
+        self.train_panel.name.setPlaceholderText(f"{alg} {k}")
+        return f"{alg} {k}"
+
+    def train(self) -> None:
+        """Train with the panel's settings in the worker (again while it runs: cancel)."""
+        if self._train_job is not None:
+            self._train_job.cancel()
+            return
+        if not self._can_start():
+            return
+        project = self.ctx.project
+        try:
+            settings = self.train_panel.settings()
+            name = check_new_name(project, self.train_panel.name.text() or self._suggest_name())
+        except BadInput as exc:
+            self.ctx.prompts.error(self.window(), "Train", str(exc))
+            return
+
+        def done(res: mj.TrainResult) -> None:
+            if self.ctx.project is not project:
+                return
+            final = unique_name([m["name"] for m in project.models()], res.name)
+            self._model_cache[final] = (res.meta["sha"], res.model)
+            self.ctx.undo_stack.push(AddModel(project, final, res.model_json, res.meta))
+            self.train_panel.name.clear()
+            self.ctx.status(f"trained {final}: test RMSE "
+                            f"{fmt(res.meta['test']['summary'].get('rmse'))}")
+        self._train_job = self.ctx.runner.run(
+            f"Training {settings.algorithm} “{name}”",
+            lambda job: mj.train_job(project, name, settings, job), on_done=done,
+            on_failed=self._job_failed)
+        self.train_panel.set_running(True)
+        self._update_enabled()
+
+    def delete_model(self, name: str) -> None:
+        if not name or self.ctx.project is None:
+            return
+        try:
+            self.ctx.undo_stack.push(DeleteModel(self.ctx.project, name))
+        except BadInput as exc:
+            self.ctx.status(str(exc))
+            return
+        self.ctx.status(f"deleted {name} (Ctrl+Z brings it back)")
+
+    def rename_model(self, old: str, new: str) -> None:
+        if self.ctx.project is None:
+            return
+        try:
+            cmd = RenameModel(self.ctx.project, old, new)
+        except BadInput as exc:
+            self.ctx.prompts.error(self.window(), "Rename model", str(exc))
+            return
+        if old in self._model_cache:                     # same JSON under another name
+            self._model_cache[cmd.new] = self._model_cache[old]
+        self.ctx.undo_stack.push(cmd)
+
+    def _job_failed(self, outcome) -> None:
+        self.ctx.prompts.error(self.window(), outcome.label, str(outcome.error))
+
+    def _update_enabled(self, *_a) -> None:
+        busy = self.ctx.runner.busy
+        if not busy and self._train_job is not None:
+            self._train_job = None
+            self.train_panel.set_running(False)
+        has_p = self.ctx.project is not None
+        for w in (self.db_panel.build, self.act_build):
+            w.setEnabled(has_p and not busy)
+        ours = self._train_job is not None
+        for w in (self.train_panel.train, self.act_train):
+            w.setEnabled(has_p and (ours or (not busy and bool(self._utt_ids))))
+        for w in (self.eval_panel.evaluate, self.act_eval):
+            w.setEnabled(has_p and not busy and self.model is not None)
+        for w in (self.models_panel.delete, self.models_panel.rename, self.act_delete,
+                  self.act_rename):
+            w.setEnabled(bool(self.current_model))
