@@ -30,6 +30,7 @@ from core.tracking import track_video  # noqa: E402
 from core.tracking.qc import flagged_frames  # noqa: E402
 
 DEFAULT_CORPUS = REPO.parent / "shared" / "corpus" / "vtl-speaker-a"
+VIDEO_EXT = {".mp4", ".avi", ".mpg", ".mov", ".mkv"}
 TARGETS = {"median_px": 0.3, "p99_px": 1.5, "recall": 1.0, "false_flag_rate": 0.02}
 
 
@@ -167,10 +168,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--textgrid", action="store_true", help="also check bilabial closures")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args(argv)
-    if a.ids:
-        videos = [a.corpus / f"{i}.mp4" for i in a.ids]
-    else:
-        videos = sorted(a.corpus.glob("*.mp4"))
+    found = sorted(p for p in a.corpus.iterdir() if p.suffix.lower() in VIDEO_EXT
+                   and p.with_name(p.stem + ".markers.csv").exists()) if a.corpus.is_dir() else []
+    videos = [p for p in found if p.stem in set(a.ids)] if a.ids else found
     videos = videos[: a.limit] if a.limit else videos
     if not videos:
         print(f"no videos in {a.corpus}", file=sys.stderr)

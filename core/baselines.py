@@ -100,7 +100,7 @@ class StaticViseme:
 
 
 def _midpoint(t: np.ndarray, v: np.ndarray, tm: float) -> np.ndarray:
-    """(C,) value at tm by linear interpolation of the valid frames of each channel (NaN if none)."""
+    """(C,) value at tm, interpolated between the valid frames around it (NaN if none)."""
     out = np.full(v.shape[1], np.nan)
     if len(t) == 0 or tm < t[0] or tm > t[-1]:
         return out

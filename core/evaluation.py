@@ -204,7 +204,7 @@ class EvaluationResult:
 
 def synthesise_any(predictor, phones: Sequence[Interval], rate: float = 25.0, beta: float = 0.5,
                    times: np.ndarray | None = None) -> FeatureTrack:
-    """Synthesise with the predictor's own path if it has one (flat static viseme), else the blend."""
+    """Synthesise through the predictor's own path if it has one (static viseme), else the blend."""
     own = getattr(predictor, "synthesise_track", None)
     if callable(own):
         return own(list(phones), rate=rate, beta=beta, times=times)
@@ -317,7 +317,8 @@ def normalise_utterances(utterances: Sequence[Utterance], face_channel: str | No
     sizes = {}
     if use_face:
         ci = chans.index(use_face)
-        sizes = {k: abs(float(r[ci])) for k, r in rests.items() if np.isfinite(r[ci]) and r[ci] != 0}
+        sizes = {k: abs(float(r[ci])) for k, r in rests.items()
+                 if np.isfinite(r[ci]) and r[ci] != 0}
     ref = float(np.median(list(sizes.values()))) if sizes else 1.0
     scale: dict[str, float] = {}
     for u in utterances:

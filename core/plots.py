@@ -105,7 +105,8 @@ class FitPlotData:
     units: str = "px"
 
     def to_plot(self) -> PlotData:
-        """The generic plot: measured solid black, synthesised dashed blue, visemes red, phones green."""
+        """The generic plot: measured solid black, synthesised dashed blue, visemes red,
+        phone boundaries green."""
         series = [
             Series("measured", self.measured_times, self.measured, (0, 0, 0), "solid", 2),
             Series("synthesised", self.synth_times, self.synth, (30, 80, 220), "dashed", 2),
@@ -297,7 +298,8 @@ def render_image(plot: PlotData, size: tuple[int, int] = (1400, 620)) -> np.ndar
     if plot.xticks is not None:
         xt = [t for t in plot.xticks if x0 <= t <= x1]
     elif plot.xlog:
-        xt = [10.0 ** k for k in range(math.floor(fx0), math.ceil(fx1) + 1) if x0 <= 10.0 ** k <= x1]
+        xt = [10.0 ** k for k in range(math.floor(fx0), math.ceil(fx1) + 1)
+              if x0 <= 10.0 ** k <= x1]
         xt = xt or [x0, x1]
     else:
         xt = nice_ticks(x0, x1, max(4, (px1 - px0) // 110))

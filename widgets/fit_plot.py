@@ -233,6 +233,23 @@ class FitPlot(QWidget):
                 return k
         return -1
 
+    def step_phone(self, delta: int) -> None:
+        """Move the cursor to the middle of the previous (-1) or next (+1) phone (emits)."""
+        d = self.data
+        if d is None or not d.phones:
+            return
+        k = self.phone_at(self.time)
+        mids = [0.5 * (p.start + p.end) for p in d.phones]
+        if k < 0:
+            k = 0 if self.time < d.phones[0].start else len(d.phones) - 1
+        elif delta > 0 and self.time < mids[k]:
+            delta = 0                                   # first go to this phone's middle
+        elif delta < 0 and self.time > mids[k]:
+            delta = 0
+        k = max(0, min(len(d.phones) - 1, k + delta))
+        self.set_time(mids[k])
+        self.sigTimeChanged.emit(mids[k])
+
     def _update_readout(self) -> None:
         d = self.data
         if d is None:

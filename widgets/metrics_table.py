@@ -16,7 +16,7 @@ from PySide6.QtWidgets import (QAbstractItemView, QHeaderView, QTableWidget, QTa
 VALUE_ROLE = Qt.ItemDataRole.UserRole + 1
 METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("rmse", "RMSE", "root-mean-square error on the 2.4 ms grid"),
-    ("rmse_offset", "RMSE−off", "RMSE with the utterance's mean offset removed"),
+    ("rmse_offset", "RMSE₀", "RMSE with the utterance's mean offset removed"),
     ("r2", "R²", "coefficient of determination"),
     ("r", "r", "Pearson correlation"),
     ("uai", "UAI", "under-articulation index: sd synthesised / sd measured (1 = full)"),

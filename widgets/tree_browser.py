@@ -81,7 +81,9 @@ class TreeBrowser(QWidget):
         self.find.setMaximumWidth(200)
         self.find.returnPressed.connect(lambda: self.sigFindRequested.emit(self.find.text()))
         self.model = QStandardItemModel(0, 3, self)
-        self.model.setHorizontalHeaderLabels(["node", "n", "mean"])
+        # the tree is drawn in the last column, so the sparkline and count stay in view
+        # however deep the node is (its text scrolls sideways instead)
+        self.model.setHorizontalHeaderLabels(["mean", "n", "split question / leaf"])
         self.view = QTreeView()
         self.view.setModel(self.model)
         self.view.setUniformRowHeights(True)
@@ -91,14 +93,15 @@ class TreeBrowser(QWidget):
         self.view.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
         self.view.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
         self.sparkline = SparklineDelegate(self.view)
-        self.view.setItemDelegateForColumn(2, self.sparkline)
+        self.view.setItemDelegateForColumn(0, self.sparkline)
+        self.view.setTreePosition(2)
         hdr = self.view.header()
-        hdr.setStretchLastSection(False)
-        hdr.setSectionResizeMode(0, QHeaderView.ResizeMode.Stretch)
+        hdr.setStretchLastSection(True)
+        hdr.setSectionResizeMode(0, QHeaderView.ResizeMode.Fixed)
         hdr.setSectionResizeMode(1, QHeaderView.ResizeMode.Fixed)
-        hdr.setSectionResizeMode(2, QHeaderView.ResizeMode.Fixed)
-        hdr.resizeSection(1, 44)
-        hdr.resizeSection(2, 78)
+        hdr.setSectionResizeMode(2, QHeaderView.ResizeMode.ResizeToContents)
+        hdr.resizeSection(0, 70)
+        hdr.resizeSection(1, 42)
         self.view.selectionModel().currentRowChanged.connect(self._current_changed)
         self.members = QTableWidget(0, 4)
         self.members.setHorizontalHeaderLabels(["utterance", "phone", "triphone", "time (s)"])
@@ -166,8 +169,6 @@ class TreeBrowser(QWidget):
                 q = questions[node.question]
                 text = f"{branch}{q.text}?" + ("  (forced)" if node.forced else "")
             name = QStandardItem(text)
-            name.setData(int(nid), NODE_ROLE)
-            name.setData(bool(node.is_leaf), LEAF_ROLE)
             name.setForeground(QColor(LEAF_COLOUR if node.is_leaf else "#e8eaed"))
             tip = [f"node {nid}: {node.count} trivisemes"]
             if node.is_leaf and node.std is not None:
@@ -184,14 +185,16 @@ class TreeBrowser(QWidget):
             spark = QStandardItem("")
             spark.setData([float(v) for v in node.mean], MEAN_ROLE)
             spark.setToolTip("mean trajectory (10 points" + (f", {units}" if units else "") + ")")
-            for it in (name, count, spark):
+            for it in (spark, count, name):
                 it.setEditable(False)
-            parent.appendRow([name, count, spark])
-            self._items[nid] = name
+                it.setData(int(nid), NODE_ROLE)
+                it.setData(bool(node.is_leaf), LEAF_ROLE)
+            parent.appendRow([spark, count, name])
+            self._items[nid] = spark             # column 0 holds the children
             if not node.is_leaf:
                 # pushed no first so that yes is popped (and shown) first
-                stack.append((node.no, name, "no · "))
-                stack.append((node.yes, name, "yes · "))
+                stack.append((node.no, spark, "no · "))
+                stack.append((node.yes, spark, "yes · "))
         self.view.expandToDepth(2)
 
     @property

@@ -83,6 +83,10 @@ def _screenshot(app, window, out: Path) -> int:
         app.processEvents()
     window.refresh_recordings()
     app.processEvents()
+    for ws in window.workspaces.values():    # background loads (e.g. a model) finish first
+        if hasattr(ws, "settle"):
+            ws.settle()
+    app.processEvents()
     out.parent.mkdir(parents=True, exist_ok=True)
     ok = window.grab().save(str(out), "PNG")
     window.ctx.session.close()

@@ -6,21 +6,21 @@ show what this workspace reads from the store, and redraw when the store says it
 """
 from __future__ import annotations
 
-from PySide6.QtCore import Qt, QTimer
+from PySide6.QtCore import QCoreApplication, Qt, QTimer
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QGroupBox, QScrollArea, QSplitter, QVBoxLayout, QWidget
 
-from app.commands.models import AddModel, DeleteModel, RenameModel, check_new_name, unique_name
 from app.workspaces import models_jobs as mj
+from app.workspaces.models_actions import ModelsActions
 from app.workspaces.models_loader import ModelLoader
 from app.workspaces.models_panels import (STYLE, DatabasePanel, EvaluationPanel, FitPanel,
                                           ModelsPanel, TrainPanel, model_rows)
 from core.errors import BadInput
-from widgets.metrics_table import fmt
 from widgets.tree_browser import MemberRow, TreeBrowser
 
 SHORTCUTS = [
     ("↑ / ↓", "previous / next utterance (fit view)"), ("← / →", "previous / next channel"),
+    ("Shift+← / Shift+→", "cursor to the previous / next phone; the tree shows its leaf"),
     ("PgUp / PgDn", "previous / next stored model"), ("F", "whole utterance"),
     ("Ctrl+T", "train (again: cancel)"), ("Ctrl+E", "evaluate the model"),
     ("F2 / Del", "rename / delete the selected model (undoable)"),
@@ -29,7 +29,7 @@ SHORTCUTS = [
 MUTED = "#8a8f98"
 
 
-class ModelsWorkspace(QWidget):
+class ModelsWorkspace(QWidget, ModelsActions):
     """Database → training → evaluation → fit and tree inspection, on the open project."""
 
     title = "Models"
@@ -51,6 +51,7 @@ class ModelsWorkspace(QWidget):
         self._db_index: dict[tuple[str, int], object] = {}       # (utt, centre) → Triviseme
         self._utt_ids: list[str] = []                             # utterances in the database
         self._dirty = True               # reload from the store when next shown
+        self._stale = False              # redraw the fit and tree when next shown
         self._train_job = None           # the Job of our training run, while it runs
         self.loader = ModelLoader(self)
         self.loader.sigLoaded.connect(self._model_loaded)
@@ -82,9 +83,9 @@ class ModelsWorkspace(QWidget):
         scroll.setWidget(side)
         scroll.setWidgetResizable(True)
         scroll.setFrameShape(QScrollArea.Shape.NoFrame)
-        scroll.setMinimumWidth(side.minimumSizeHint().width()
-                               + scroll.verticalScrollBar().sizeHint().width() + 2)
-        scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        natural = side.minimumSizeHint().width() + scroll.verticalScrollBar().sizeHint().width()
+        scroll.setMinimumWidth(150)             # small windows scroll sideways instead
+        scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAsNeeded)
         self.fit_panel = FitPanel()
         self.fit = self.fit_panel.fit
         self.eval_panel = EvaluationPanel()
@@ -92,10 +93,12 @@ class ModelsWorkspace(QWidget):
         self.tree_browser = TreeBrowser()
         tree_box = QGroupBox("Tree")
         QVBoxLayout(tree_box).addWidget(self.tree_browser)
+        for w in (self.eval_panel, tree_box):
+            w.setMinimumWidth(120)
         bottom = QSplitter(Qt.Orientation.Horizontal)
         bottom.addWidget(self.eval_panel)
         bottom.addWidget(tree_box)
-        bottom.setSizes([440, 400])
+        bottom.setSizes([390, 470])
         right = QSplitter(Qt.Orientation.Vertical)
         right.addWidget(self.fit_panel)
         right.addWidget(bottom)
@@ -106,7 +109,7 @@ class ModelsWorkspace(QWidget):
         main.addWidget(scroll)
         main.addWidget(right)
         main.setStretchFactor(1, 1)
-        main.setSizes([scroll.minimumWidth(), 1000])
+        main.setSizes([natural + 2, 1000])
         lay = QVBoxLayout(self)
         lay.setContentsMargins(4, 2, 4, 4)
         lay.addWidget(main)
@@ -179,13 +182,24 @@ class ModelsWorkspace(QWidget):
         super().showEvent(event)
         if self._dirty:
             QTimer.singleShot(0, self._ensure_loaded)
+        elif self._stale:
+            self._redraw()
         self.fit.setFocus()
+
+    def _redraw(self) -> None:
+        """Rebuild the tree and the fit plot; while hidden, only note that they are due."""
+        if not self.isVisible():
+            self._stale = True
+            return
+        self._stale = False
+        self._update_tree()
+        self._update_fit()
 
     def _ensure_loaded(self) -> None:
         if self._dirty:
             self._dirty = False
             self._reload_database()
-            self._reload_models()
+            self._reload_models(force=True)
 
     def _on_project(self) -> None:
         self._model_cache.clear()
@@ -211,7 +225,7 @@ class ModelsWorkspace(QWidget):
     def _on_utterance_data(self, rec_id: str) -> None:
         self._utts.pop(rec_id, None)
         if rec_id == self.utterance and not self._dirty:
-            self._update_fit()
+            self._redraw()
 
     def _reload_database(self) -> None:
         p = self.ctx.project
@@ -224,7 +238,7 @@ class ModelsWorkspace(QWidget):
             self._utt_ids = self._db.utterance_ids()
             self.db_panel.show_summary(mj.database_summary(self._db, p.viseme_db_report()))
 
-    def _reload_models(self) -> None:
+    def _reload_models(self, force: bool = False) -> None:
         p = self.ctx.project
         before = {m["name"] for m in self._models}
         models = p.models() if p is not None else []
@@ -239,11 +253,17 @@ class ModelsWorkspace(QWidget):
         self.models_table.set_rows(model_rows(models), want)
         self.models_panel.count.setText(f"{len(names)} model(s)" if names else "none yet")
         self._suggest_name()
-        self.select_model(want, force=want != self.current_model or self.model is None)
+        self.select_model(want, force=force or want != self.current_model or self.model is None)
 
     def stop(self) -> None:
         """Let a model still being parsed finish (the window is closing)."""
         self.loader.wait()
+
+    def settle(self) -> None:
+        """Finish loading what is shown (for a screenshot): the store, then the model."""
+        self._ensure_loaded()
+        self.loader.wait()
+        QCoreApplication.processEvents()       # deliver the loaded model
 
     # ---- model selection ----------------------------------------------------------------------
     def select_model(self, name: str, force: bool = True) -> None:
@@ -270,7 +290,7 @@ class ModelsWorkspace(QWidget):
         if model is None:
             if name == self.current_model:
                 self.ctx.status(f"cannot load model {name}: {error}", 0)
-                self._update_fit()
+                self._redraw()
             return
         self._model_cache[name] = (sha, model)
         if name == self.current_model and self.model is None \
@@ -286,8 +306,7 @@ class ModelsWorkspace(QWidget):
         self.fit_panel.set_channels(chans, self.channel)
         self._fill_utterances()
         self._show_evaluation()
-        self._update_tree()
-        self._update_fit()
+        self._redraw()
         self._update_enabled()
 
     def step_model(self, delta: int) -> None:
@@ -309,7 +328,10 @@ class ModelsWorkspace(QWidget):
         if uid != self.utterance and uid in self._utt_ids:
             self.utterance = uid
             self.fit_panel.select(self.fit_panel.utterances, uid)
-            self._update_fit()
+            if self.isVisible():
+                self._update_fit()
+            else:
+                self._stale = True
 
     def _channels(self) -> list[str]:
         """The selected model's channels (from its metadata while it is still loading)."""
@@ -322,8 +344,7 @@ class ModelsWorkspace(QWidget):
             self.channel = channel
             self.fit_panel.select(self.fit_panel.channels, channel)
             self._fill_utterances()
-            self._update_tree()
-            self._update_fit()
+            self._redraw()
 
     def _follow_session(self, rec_id: str) -> None:
         if rec_id and not self._dirty:
@@ -362,9 +383,8 @@ class ModelsWorkspace(QWidget):
         self.fit.set_data(self.fit_data, msg)
         if self.fit_data is not None:
             self._cursor_moved(self.fit.time)
-        self.fit_panel.title.setText(
-            f"<b>Fit</b>  {self.current_model}" + (f"  ·  {self.utterance}{tag}  ·  {self.channel}"
-                                                  if self.fit_data is not None else ""))
+        self.fit_panel.title.setText(f"<b>Fit</b>  {self.current_model}"
+                                     + (f"  ·{tag}" if self.fit_data is not None else ""))
 
     def _piece_clicked(self, k: int) -> None:
         """A viseme in the fit view was clicked: show the leaf it came from."""
@@ -419,21 +439,6 @@ class ModelsWorkspace(QWidget):
         except BadInput as exc:
             self.ctx.status(str(exc))
 
-    def open_member(self, utt: str, index: int) -> None:
-        """Open a leaf member's recording at its centre phone in the tracking workspace."""
-        p = self.ctx.project
-        if p is None or utt not in {r.id for r in p.recordings()}:
-            self.ctx.status(f"{utt} is no longer in the project")
-            return
-        t = self._db_index.get((utt, int(index)))
-        s = self.ctx.session
-        s.set_recording(utt)
-        if t is not None:
-            s.set_frame(int(round(t.times[1] * s.fps)))
-        win = self.ctx.window
-        if win is not None and "tracking" in getattr(win, "workspaces", {}):
-            win.set_workspace("tracking")
-
     # ---- evaluation ---------------------------------------------------------------------------
     def _stored_evaluation(self, subset: str) -> dict | None:
         """The newest evaluation of this very model (same JSON) on `subset`, if any."""
@@ -446,124 +451,3 @@ class ModelsWorkspace(QWidget):
         has = bool(self.current_model) and self.ctx.project is not None
         self.eval_panel.show_result(
             self._stored_evaluation(self.eval_panel.subset_key) if has else None, has)
-
-    def evaluate(self) -> None:
-        """Score the selected model on the chosen list, in the worker."""
-        if self.model is None or not self._can_start():
-            return
-        subset = self.eval_panel.subset_key
-        project, name, model, meta = self.ctx.project, self.current_model, self.model, self.meta
-
-        def done(result: dict) -> None:
-            if self.ctx.project is project:
-                project.save_evaluation(mj.evaluation_key(name, subset), result)
-                self._evaluations[mj.evaluation_key(name, subset)] = result
-                if self.current_model == name:
-                    self._show_evaluation()
-        self.ctx.runner.run(f"Evaluating {name} on the {dict(mj.SUBSETS)[subset]}",
-                            lambda job: mj.evaluate_job(project, name, model, meta, subset, job),
-                            on_done=done, on_failed=self._job_failed)
-
-    # ---- long jobs and edits ------------------------------------------------------------------
-    def _can_start(self) -> bool:
-        if self.ctx.project is None:
-            return False
-        if self.ctx.runner.busy:
-            self.ctx.status(f"wait for “{self.ctx.runner.label}” to finish (or cancel it)")
-            return False
-        return True
-
-    def build_database(self) -> None:
-        """Rebuild the project's viseme database in the worker."""
-        if not self._can_start():
-            return
-        from core.project_ops import build_database
-        project = self.ctx.project
-        self.ctx.runner.run("Building the viseme database",
-                            lambda job: build_database(project, job=job),
-                            on_done=lambda rep: self.ctx.status(
-                                f"viseme database: {rep.n_trivisemes} trivisemes of "
-                                f"{rep.n_utterances} utterances"),
-                            on_failed=self._job_failed)
-
-    def _suggest_name(self, *_a) -> str:
-        alg = str(self.train_panel.algorithm.currentData())
-        names = {m["name"] for m in self._models}
-        k = 1
-        while f"{alg} {k}" in names:
-            k += 1
-        self.train_panel.name.setPlaceholderText(f"{alg} {k}")
-        return f"{alg} {k}"
-
-    def train(self) -> None:
-        """Train with the panel's settings in the worker (again while it runs: cancel)."""
-        if self._train_job is not None:
-            self._train_job.cancel()
-            return
-        if not self._can_start():
-            return
-        project = self.ctx.project
-        try:
-            settings = self.train_panel.settings()
-            name = check_new_name(project, self.train_panel.name.text() or self._suggest_name())
-        except BadInput as exc:
-            self.ctx.prompts.error(self.window(), "Train", str(exc))
-            return
-
-        def done(res: mj.TrainResult) -> None:
-            if self.ctx.project is not project:
-                return
-            final = unique_name([m["name"] for m in project.models()], res.name)
-            self._model_cache[final] = (res.meta["sha"], res.model)
-            self.ctx.undo_stack.push(AddModel(project, final, res.model_json, res.meta))
-            self.train_panel.name.clear()
-            self.ctx.status(f"trained {final}: test RMSE "
-                            f"{fmt(res.meta['test']['summary'].get('rmse'))}")
-        self._train_job = self.ctx.runner.run(
-            f"Training {settings.algorithm} “{name}”",
-            lambda job: mj.train_job(project, name, settings, job), on_done=done,
-            on_failed=self._job_failed)
-        self.train_panel.set_running(True)
-        self._update_enabled()
-
-    def delete_model(self, name: str) -> None:
-        if not name or self.ctx.project is None:
-            return
-        try:
-            self.ctx.undo_stack.push(DeleteModel(self.ctx.project, name))
-        except BadInput as exc:
-            self.ctx.status(str(exc))
-            return
-        self.ctx.status(f"deleted {name} (Ctrl+Z brings it back)")
-
-    def rename_model(self, old: str, new: str) -> None:
-        if self.ctx.project is None:
-            return
-        try:
-            cmd = RenameModel(self.ctx.project, old, new)
-        except BadInput as exc:
-            self.ctx.prompts.error(self.window(), "Rename model", str(exc))
-            return
-        if old in self._model_cache:                     # same JSON under another name
-            self._model_cache[cmd.new] = self._model_cache[old]
-        self.ctx.undo_stack.push(cmd)
-
-    def _job_failed(self, outcome) -> None:
-        self.ctx.prompts.error(self.window(), outcome.label, str(outcome.error))
-
-    def _update_enabled(self, *_a) -> None:
-        busy = self.ctx.runner.busy
-        if not busy and self._train_job is not None:
-            self._train_job = None
-            self.train_panel.set_running(False)
-        has_p = self.ctx.project is not None
-        for w in (self.db_panel.build, self.act_build):
-            w.setEnabled(has_p and not busy)
-        ours = self._train_job is not None
-        for w in (self.train_panel.train, self.act_train):
-            w.setEnabled(has_p and (ours or (not busy and bool(self._utt_ids))))
-        for w in (self.eval_panel.evaluate, self.act_eval):
-            w.setEnabled(has_p and not busy and self.model is not None)
-        for w in (self.models_panel.delete, self.models_panel.rename, self.act_delete,
-                  self.act_rename):
-            w.setEnabled(bool(self.current_model))

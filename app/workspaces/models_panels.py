@@ -9,7 +9,8 @@ import html
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFormLayout, QGroupBox, QHBoxLayout,
-                               QLabel, QLineEdit, QPushButton, QSpinBox, QVBoxLayout, QWidget)
+                               QLabel, QLineEdit, QPushButton, QSizePolicy, QSpinBox, QVBoxLayout,
+                               QWidget)
 
 from app.workspaces.models_jobs import SUBSETS, TrainSettings
 from core.trees import TreeParams
@@ -262,18 +263,21 @@ class FitPanel(QWidget):
         super().__init__(parent)
         self.fit = FitPlot()
         self.title = QLabel("<b>Fit</b>")
+        self.title.setMinimumWidth(40)
+        self.title.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         self.utterances = QComboBox()
-        self.utterances.setMinimumContentsLength(28)
+        self.utterances.setToolTip("utterance shown (↑ / ↓); held-out ones first")
+        self.utterances.setMinimumWidth(90)
         self.channels = QComboBox()
-        self.channels.setMinimumContentsLength(9)
+        self.channels.setToolTip("channel shown (← / →)")
+        self.channels.setMinimumWidth(60)
         for c in (self.utterances, self.channels):
             c.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
+            c.setSizeAdjustPolicy(QComboBox.SizeAdjustPolicy.AdjustToContents)
         head = QHBoxLayout()
         head.setContentsMargins(4, 0, 4, 0)
         head.addWidget(self.title, 1)
-        head.addWidget(QLabel("utterance"))
         head.addWidget(self.utterances)
-        head.addWidget(QLabel("channel"))
         head.addWidget(self.channels)
         lay = QVBoxLayout(self)
         lay.setContentsMargins(0, 4, 0, 0)
@@ -287,6 +291,9 @@ class FitPanel(QWidget):
             self._action("Next utterance", lambda: self.step_utterance(1), "Down"),
             self._action("Previous channel", lambda: self.step_channel(-1), "Left"),
             self._action("Next channel", lambda: self.step_channel(1), "Right"),
+            self._action("Cursor to previous phone", lambda: self.fit.step_phone(-1),
+                         "Shift+Left"),
+            self._action("Cursor to next phone", lambda: self.fit.step_phone(1), "Shift+Right"),
             self._action("Show whole utterance", self.fit.fit, "F")]
 
     def _action(self, text: str, slot, key: str) -> QAction:

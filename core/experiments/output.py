@@ -145,7 +145,8 @@ def curve_plot(out: "ExperimentOutput") -> PlotData | None:
     split = out.meta.get("split", {})
     if out.kind == "training-size":
         xs = sorted({float(r[xkey]) for r in out.rows})
-        return PlotData(f"RMSE on the {len(split.get('test', []))} test utterances vs training size",
+        n_test = len(split.get("test", []))
+        return PlotData(f"RMSE on the {n_test} test utterances vs training size",
                         "training utterances", "RMSE (mean over channels)", series, xlog=True,
                         xticks=xs)
     if out.kind == "sweep-occupancy":
@@ -171,9 +172,9 @@ def final_table_markdown(rows: list[dict], meta: dict) -> str:
              f"{split.get('n_test')} (seed {meta.get('seed')})", ""]
     for proto in dict.fromkeys(r["protocol"] for r in rows):
         lines += [f"## protocol: {proto}", "",
-                  "| algorithm | setting | occ | thr | RMSE ± sd | RMSE offset removed | R² | r "
-                  "| under-art. | leaves |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+                  "| algorithm | setting | occ | thr | ε | RMSE ± sd | RMSE offset removed "
+                  "| R² | r | under-art. | leaves |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             if r["protocol"] != proto:
                 continue
@@ -182,10 +183,12 @@ def final_table_markdown(rows: list[dict], meta: dict) -> str:
                 v = r.get(k)
                 return "–" if v is None or not math.isfinite(float(v)) else f"{float(v):.{nd}f}"
             occ = "–" if r["algorithm"] == "static" else str(r["min_occupancy"])
-            thr = f"{r['min_improvement']:g}" if r["algorithm"] in LABELS and \
-                r["algorithm"] not in ("static", "dtr") else "–"
+            thr = f"{r['min_improvement']:g}" if r["algorithm"] in ("md-cart", "km-cart",
+                                                                     "ss-cart") else "–"
+            eps = f"{r['eps_rel']:g}" if r["algorithm"] == "ss-cart" else "–"
             lines.append(f"| {LABELS.get(r['algorithm'], r['algorithm'])} | {r['setting']} | "
-                         f"{occ} | {thr} | {f('rmse')} ± {f('rmse_std')} | {f('rmse_offset')} | "
+                         f"{occ} | {thr} | {eps} | {f('rmse')} ± {f('rmse_std')} | "
+                         f"{f('rmse_offset')} | "
                          f"{f('r2', 3)} | {f('r', 3)} | {f('uai', 3)} | {f('n_leaves', 1)} |")
         lines.append("")
     return "\n".join(lines)

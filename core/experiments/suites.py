@@ -112,7 +112,8 @@ def training_size(data: ExperimentData, split: Split, config: ExperimentConfig,
     rows = []
     for alg in config.algorithms:
         for size in training_sizes(split.n_subsets, config.sizes):
-            part = [r for r in res if r.task.algorithm == alg and dict(r.task.tags)["subsets"] == size]
+            part = [r for r in res
+                    if r.task.algorithm == alg and dict(r.task.tags)["subsets"] == size]
             row = _summary_row({"algorithm": alg, "subsets": size, "groups": len(part),
                                 **default.as_dict()}, part)
             g_rmse = [r.result.mean("rmse") for r in part]

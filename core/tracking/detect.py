@@ -29,7 +29,12 @@ class DetectParams:
     max_area_frac: float = 2.4
     max_aspect: float = 1.9
     min_fill: float = 0.42          # area / bounding-box area
-    unknown_size: bool = False      # before initialisation: accept a wide size range
+    unknown_size: bool = False      # before initialisation: radius is a guess (x0.5 to x2)
+
+    def guess(self, radius: float) -> "DetectParams":
+        """Settings for finding markers of about this radius, size not known yet."""
+        return DetectParams(float(radius), self.threshold, self.min_contrast, self.min_area_frac,
+                            self.max_area_frac, self.max_aspect, self.min_fill, True)
 
     def with_radius(self, radius: float) -> "DetectParams":
         """The same settings for markers of another radius (and a known size)."""
@@ -117,15 +122,18 @@ def components(gray: np.ndarray, params: DetectParams,
     """
     bw = cv2.adaptiveThreshold(gray, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY,
                                params.block, -params.threshold)
-    # opening drops the one-pixel rims that the local mean leaves along dark edges (mouth
-    # corners), which would otherwise join a corner marker into an elongated blob
-    bw = cv2.morphologyEx(bw, cv2.MORPH_OPEN, _OPEN_KERNEL)
+    r = params.radius
+    if r >= 2.5:
+        # opening drops the one-pixel rims that the local mean leaves along dark edges (mouth
+        # corners), which would otherwise join a corner marker into an elongated blob; tiny
+        # markers would not survive it
+        bw = cv2.morphologyEx(bw, cv2.MORPH_OPEN, _OPEN_KERNEL)
     n, _, stats, cents = cv2.connectedComponentsWithStats(bw, connectivity=8, ltype=cv2.CV_16U)
     if n <= 1:
         return [], []
-    r = params.radius
-    if params.unknown_size:
-        amin, amax, bmax = 6.0, 300.0, 24
+    if params.unknown_size:                  # a size guess: anything from half to twice it
+        disc = math.pi * r * r
+        amin, amax, bmax = max(4.0, 0.25 * disc), 4.0 * disc, 5 * r + 2
     else:
         disc = math.pi * r * r
         amin, amax, bmax = params.min_area_frac * disc, params.max_area_frac * disc, 2.9 * r + 2
@@ -181,8 +189,7 @@ def detect_gray(gray: np.ndarray, origin: tuple[int, int],
     shift = np.zeros(len(rows))
     marker_like = np.zeros(len(rows), bool)
     if k:
-        win = 4 if params.unknown_size else params.window
-        cx, cy, height, ok, sh = centroids(gray, xy[k, 0], xy[k, 1], win, True)
+        cx, cy, height, ok, sh = centroids(gray, xy[k, 0], xy[k, 1], params.window, True)
         xy[k, 0] = cx
         xy[k, 1] = cy
         contrast[k] = height

@@ -25,6 +25,7 @@ from .video import VideoReader
 
 Direction = Literal["forward", "backward", "both"]
 _BLOCK = 32           # frames per backward read block
+_RADII = (3.5, 7.0, 1.8)   # marker radius guesses (px) for the search at the start
 
 
 @dataclass
@@ -81,14 +82,22 @@ def _auto_start(reader: VideoReader, start: int, end: int, params: TrackParams,
     Requiring it three times over keeps bright spots of a face without markers (highlights,
     teeth, eyes) from passing for markers by chance.
     """
-    looser = DetectParams(unknown_size=True)
     run: list[tuple[int, object]] = []
     last = min(end, start + params.max_init_frames)
     need = min(3, last - start)
+    radii = list(_RADII)
     for i, frame in reader.iter_frames(start, last):
         if job is not None:
             job.check()
-        lay = find_layout(detect(frame, None, looser))
+        lay = None
+        for r in radii:
+            lay = find_layout(detect(frame, None, params.detect.guess(r)))
+            if lay is not None:
+                if r != radii[0]:                # keep looking at this scale first
+                    radii.remove(r)
+                    radii.insert(0, r)
+                    run = []
+                break
         if lay is None:
             run = []
             continue
@@ -109,12 +118,24 @@ def _auto_start(reader: VideoReader, start: int, end: int, params: TrackParams,
                         "if they are there")
 
 
-def _manual_start(reader: VideoReader, init: dict, start: int) -> tuple[np.ndarray, float]:
+def _best_scale(frame: np.ndarray, xy: np.ndarray, params: TrackParams, snap: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """snap_init() at the marker scale that explains most of the given points."""
+    best = None
+    for r in _RADII:
+        p = params.detect.guess(r)
+        det = detect(frame, None, p)
+        got = snap_init(xy, det, frame, p.window, snap_radius=max(snap, 2.5 * r))
+        if best is None or got[2].sum() > best[2].sum():
+            best = got
+    return best
+
+
+def _manual_start(reader: VideoReader, init: dict, start: int,
+                  params: TrackParams) -> tuple[np.ndarray, float]:
     xy = check_init(init, reader.size)
     frame = reader.frame(start)
-    looser = DetectParams(unknown_size=True)
-    det = detect(frame, None, looser)
-    snapped, area, found = snap_init(xy, det, frame, 4, snap_radius=8.0)
+    snapped, area, found = _best_scale(frame, xy, params, 8.0)
     if not found.any():
         raise BadInput("no marker-like blob near any --init position", file=str(reader.path),
                        where=f"frame {start}", hint="check the positions are x,y in pixels "
@@ -204,7 +225,7 @@ def track_video(path: str | Path, init: dict[str, tuple[float, float]] | None = 
     """
     t0 = time.perf_counter()
     params = params or TrackParams()
-    reader = VideoReader(path, cache_size=2, luma=True)
+    reader = VideoReader(path, cache_size=4, luma=True)
     try:
         n = reader.n_frames
         start = int(start)
@@ -215,7 +236,7 @@ def track_video(path: str | Path, init: dict[str, tuple[float, float]] | None = 
             raise BadInput(f"--end {end} must be after --start {start}", file=str(path))
         end = min(end, n)
         if init is not None:
-            xy0, radius = _manual_start(reader, init, start)
+            xy0, radius = _manual_start(reader, init, start, params)
             f0, how = start, "manual"
         else:
             f0, xy0, radius = _auto_start(reader, start, end, params, job)
@@ -282,13 +303,15 @@ def _finish(track: MarkerTrack, reader: VideoReader, a: int, b: int, params: Tra
                             track.conf[:n], {k: v for k, v in track.flags.items() if k[0] < n})
     times = reader.times
     track.times = np.asarray(times[:n], dtype=np.float64)
-    track = interpolate_gaps(track, frames=range(a, b), max_gap=params.max_gap)
+    track = interpolate_gaps(track, frames=range(a, b), max_gap=params.max_gap,
+                             include_flagged=False)
     if alignment is not None:
         add_flags(track, bilabial_flags(track, alignment, params.qc))
     return track
 
 
-def _start_state(reader: VideoReader, track: MarkerTrack, f: int) -> tuple[np.ndarray, float]:
+def _start_state(reader: VideoReader, track: MarkerTrack, f: int, params: TrackParams
+                 ) -> tuple[np.ndarray, float]:
     """Positions at frame f to resume from (gaps filled from the nearest known frame), radius."""
     xy = track.xy[f].copy()
     for i in np.flatnonzero(~np.isfinite(xy).all(axis=1)):
@@ -298,14 +321,8 @@ def _start_state(reader: VideoReader, track: MarkerTrack, f: int) -> tuple[np.nd
                            where=f"frame {f}", hint="correct it on one frame first")
         xy[i] = track.xy[ok[np.argmin(np.abs(ok - f))], i]
     frame = reader.frame(f)
-    det = detect(frame, None, DetectParams(unknown_size=True))
-    m = det.markers()
-    radius = DetectParams().radius
-    if len(m):
-        d = np.hypot(xy[:, None, 0] - m.xy[None, :, 0], xy[:, None, 1] - m.xy[None, :, 1])
-        near = d.min(axis=1) < 3.0
-        if near.any():
-            radius = _radius_from(m.area[d.argmin(axis=1)[near]])
+    _, area, found = _best_scale(frame, xy, params, 3.0)
+    radius = _radius_from(area[found]) if found.any() else DetectParams().radius
     return xy, radius
 
 
@@ -328,7 +345,7 @@ def retrack(video_path: str | Path, track: MarkerTrack, from_frame: int,
         f = int(from_frame)
         if not 0 <= f < n:
             raise BadInput(f"frame {f} is outside the track (0..{n - 1})", file=str(video_path))
-        xy0, radius = _start_state(reader, out, f)
+        xy0, radius = _start_state(reader, out, f, params)
         frame0 = reader.frame(f)
         total = 0
         spans = []
@@ -349,7 +366,8 @@ def retrack(video_path: str | Path, track: MarkerTrack, from_frame: int,
                          respect_corrections=True)
         lo = min((s[0] for s in spans), default=f)
         hi = max((s[1] for s in spans), default=f + 1)
-        out = interpolate_gaps(out, frames=range(lo, hi), max_gap=params.max_gap)
+        out = interpolate_gaps(out, frames=range(lo, hi), max_gap=params.max_gap,
+                               include_flagged=False)
         if job is not None:
             job.step(total, total, "retracking done")
         return out
@@ -357,13 +375,16 @@ def retrack(video_path: str | Path, track: MarkerTrack, from_frame: int,
         reader.release()
 
 
-def interpolate_gaps(track: MarkerTrack, frames=None, max_gap: int | None = None) -> MarkerTrack:
+def interpolate_gaps(track: MarkerTrack, frames=None, max_gap: int | None = None,
+                     include_flagged: bool | None = None) -> MarkerTrack:
     """Fill runs of missing points between known ones; filled points become INTERPOLATED.
 
     `frames` (an iterable of frame indices) limits filling to gaps that touch those frames;
-    `max_gap` skips longer gaps. A cubic through up to three known points on each side is used
-    (linear with only one on a side). Flags of filled points are kept, so the reason a point was
-    missing stays visible. Returns a new track.
+    `max_gap` skips longer gaps. `include_flagged` also replaces the FLAGGED points inside
+    `frames` (default: yes when `frames` is given, i.e. a person chose the frames; no for the
+    whole track). CORRECTED points are never changed. A cubic through up to three known points
+    on each side is used (linear with only one on a side). Flags of filled points are kept, so
+    the reason a point was missing or flagged stays visible. Returns a new track.
     """
     out = track.copy()
     n = out.n_frames
@@ -371,9 +392,15 @@ def interpolate_gaps(track: MarkerTrack, frames=None, max_gap: int | None = None
     if frames is not None:
         idx = np.array([f for f in frames if 0 <= f < n], dtype=np.intp)
         sel[idx] = True
+    if include_flagged is None:
+        include_flagged = frames is not None
     for i in range(len(out.markers)):
         pos = out.xy[:, i]
-        known = np.isfinite(pos).all(axis=1) & (out.status[:, i] != PointStatus.MISSING)
+        st = out.status[:, i]
+        known = np.isfinite(pos).all(axis=1) & (st != PointStatus.MISSING)
+        if include_flagged:
+            known &= ~(sel & (st == PointStatus.FLAGGED))
+        known |= (st == PointStatus.CORRECTED) & np.isfinite(pos).all(axis=1)
         gap = ~known
         if not gap.any() or known.sum() < 2:
             continue

@@ -29,6 +29,7 @@ class QCParams:
     order_margin_frac: float = 0.05  # slack for the corner and vertical order checks
     low_contrast: float = 0.5        # contrast below this fraction of the marker's own
     occlusion_area: float = 0.6      # blob area below this fraction of the marker's own
+    merged_area: float = 1.5         # ... or above this: merged with a bright neighbour
     distractor_gap: float = 1.5      # px between a bright blob's box and the centroid window
     distractor_shift: float = 0.3    # px the centroid moves between two window sizes
     bilabial_open: float = 0.35      # lip gap above this fraction of the utterance's range

@@ -180,7 +180,7 @@ class Tracker:
             cands = [c for c in cands if all((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 > lim
                                              for p in fixed.values())]
         free = [i for i in range(m) if not fixed or i not in fixed]
-        match, dist = _match(pred, gate, cands, free)
+        match, dist = _match(pred, gate, cands, free, self._looks)
         xy = [[_NAN, _NAN] for _ in range(m)]
         reasons: list[list[str]] = [[] for _ in range(m)]
         contrast = [0.0] * m
@@ -192,11 +192,16 @@ class Tracker:
                 xy[i] = [c[0], c[1]]
                 contrast[i] = c[2]
                 area[i] = c[5]
+        measured = [match[i] >= 0 for i in range(m)]
         lost = [i for i in free if match[i] < 0]
+        rescue = [i for i in lost if self.last_age[i] == 0]
+        if rescue:                           # seen a frame ago: merged into a bigger blob?
+            self._rescue(gray, (x0, y0), rescue, pred, gate, xy, measured, contrast, area,
+                         dist, reasons)
+            lost = [i for i in lost if not measured[i]]
         bridged = [False] * m
         if lost:
             self._bridge(frame, lost, pred, gate, xy, bridged, reasons)
-        measured = [match[i] >= 0 for i in range(m)]
         # checks that need the detections: extra blobs in a gate, distractors
         used = set(j for j in match if j >= 0)
         spare = [c for j, c in enumerate(cands) if j not in used]
@@ -207,7 +212,7 @@ class Tracker:
             g2 = gate[i] * gate[i]
             if any((c[0] - px) ** 2 + (c[1] - py) ** 2 <= g2 for c in spare):
                 reasons[i].append("extra_detection")
-            if measured[i]:
+            if match[i] >= 0:
                 c = cands[match[i]]
                 if c[3] > 2 * q.distractor_shift or (
                         c[3] > q.distractor_shift and _box_near(rows, c[4], c[0] - x0, c[1] - y0,
@@ -234,12 +239,16 @@ class Tracker:
                     reasons[i].append("low_contrast")
                 if area[i] < q.occlusion_area * self.ref_halfarea[i]:      # partly covered
                     reasons[i].append("occlusion")
+                elif area[i] > q.merged_area * self.ref_halfarea[i] and "distractor" not in reasons[i]:
+                    reasons[i].append("distractor")   # grown: something bright touches it
         limit = q.jump_frac * self.scale
         for i in range(m):
             if have[i]:
                 lx, ly = self.last[i]
                 if math.hypot(xy[i][0] - lx, xy[i][1] - ly) > limit * (1 + self.last_age[i]):
                     reasons[i].append("jump")
+                elif self.last_age[i] and dist[i] > self._gmin:
+                    reasons[i].append("jump")        # found again, far from where it was lost
         for i in geometry_problems(xy, self.ref_width, q):
             if have[i] and "geometry" not in reasons[i]:
                 reasons[i].append("geometry")
@@ -289,6 +298,44 @@ class Tracker:
         return StepResult(np.array(xy), np.array(status, dtype=np.int8),
                           np.array(conf, dtype=np.float32), reasons)
 
+    def _rescue(self, gray, origin, lost, pred, gate, xy, measured, contrast, area, dist,
+                reasons) -> None:
+        """Follow lost markers from their predictions by mean shift; keep what looks like them.
+
+        This finds a marker that the threshold joined to a neighbouring bright blob (teeth at
+        low resolution): it is measured, and flagged as a distractor if the neighbour pulls
+        its centroid. Only for markers seen on the previous frame, and only close to their
+        prediction: a marker that is gone (covered) must not wander onto the teeth.
+        """
+        x0, y0 = origin
+        cx, cy, hh, ok, sh, ar = measure(gray, [pred[i][0] - x0 for i in lost],
+                                         [pred[i][1] - y0 for i in lost], self.win, iters=4,
+                                         settle=1.0)
+        lim = (2 * self.radius) ** 2
+        for j, i in enumerate(lost):
+            if not ok[j]:
+                continue
+            x, y = float(cx[j]) + x0, float(cy[j]) + y0
+            c = [x, y, float(hh[j]), float(sh[j]), -1, float(ar[j])]
+            d = math.hypot(x - pred[i][0], y - pred[i][1])
+            rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
+            if not (0.6 * rc <= c[2] <= 1.8 * rc and 0.65 * ra <= c[5] <= 1.5 * ra
+                    and d <= 0.5 * self._gmin):
+                continue
+            if any(measured[k] and (xy[k][0] - x) ** 2 + (xy[k][1] - y) ** 2 < lim
+                   for k in range(self.m) if k != i):
+                continue                     # that blob is another marker's
+            xy[i] = [x, y]
+            measured[i] = True
+            contrast[i], area[i], dist[i] = c[2], c[5], d
+            if c[3] > self.p.qc.distractor_shift:
+                reasons[i].append("distractor")
+
+    def _looks(self, i: int, c: list[float]) -> bool:
+        """Whether candidate c = [x, y, contrast, shift, row, area] could be marker i."""
+        rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
+        return 0.4 * rc <= c[2] <= 2.5 * rc and 0.45 * ra <= c[5] <= 1.6 * ra
+
     # ------------------------------------------------------------------------------------------
     def _bridge(self, frame, lost, pred, gate, xy, bridged, reasons) -> None:
         """Optical flow for markers that found no detection; keep it only if a marker is there."""
@@ -337,8 +384,12 @@ def _dedupe(cands: list[list[float]], rows: list[tuple], lim: float) -> list[lis
     return [c for j, c in enumerate(cands) if j not in drop] if drop else cands
 
 
-def _match(pred, gate, cands, free) -> tuple[list[int], list[float]]:
-    """Gated assignment of candidates to markers: direct when unambiguous, else Hungarian."""
+def _match(pred, gate, cands, free, looks=None) -> tuple[list[int], list[float]]:
+    """Gated assignment of candidates to markers: direct when unambiguous, else Hungarian.
+
+    `looks(i, cand)` (optional) says whether a candidate can be marker i at all (its size and
+    brightness), so a lost marker's widened gate does not pick up some other bright spot.
+    """
     m = len(pred)
     match = [-1] * m
     dist = [math.inf] * m
@@ -354,7 +405,7 @@ def _match(pred, gate, cands, free) -> tuple[list[int], list[float]]:
             dx = c[0] - px
             dy = c[1] - py
             d2 = dx * dx + dy * dy
-            if d2 <= g2:
+            if d2 <= g2 and (looks is None or looks(i, c)):
                 lst.append((d2, j))
                 claimed[j] += 1
         if lst:

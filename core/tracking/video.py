@@ -184,6 +184,8 @@ class VideoReader:
         if self._cap is not None:
             self._cap.release()
 
+    close = release
+
     def __enter__(self) -> "VideoReader":
         return self
 

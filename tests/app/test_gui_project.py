@@ -213,11 +213,13 @@ def test_settings_recent_and_layout_persist(make_window, project_path, tmp_path,
     assert list(w.workspaces) == [name for name, _ in WORKSPACES]   # one tab each, no placeholders
     assert w.tabs.count() == len(WORKSPACES)
     w.resize(711, 533)   # within the offscreen screen (800×600), which restore clamps to
+    size = (w.width(), w.height())   # what the window allows (its minimum may be wider)
+    assert size[1] == 533
     w.close()
     w2 = make_window(settings_file=ini, size=None)
     assert w2.ctx.recent_projects()[0] == str(project_path.resolve())
     assert w2.recent_menu.actions()[0].text() == str(project_path.resolve())
-    assert (w2.width(), w2.height()) == (711, 533)
+    assert (w2.width(), w2.height()) == size
     # Edit menu: undo/redo with the standard shortcuts; the help overlay lists every key
     keys = [s.toString() for s in w2.act_undo.shortcuts()] + \
         [s.toString() for s in w2.act_redo.shortcuts()]

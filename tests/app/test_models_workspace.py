@@ -40,6 +40,26 @@ def _finish(qtbot, ctx, trigger, kind="done"):
     return outcome
 
 
+def test_cancelled_build_leaves_no_database(make_window, models_project, qtbot, monkeypatch):
+    import core.project_ops as ops
+    real = ops.build_database
+
+    def waits_for_cancel(project, channels=None, job=None):
+        assert job.cancel_event.wait(20), "the test never cancelled"
+        return real(project, channels, job=job)
+    monkeypatch.setattr(ops, "build_database", waits_for_cancel)
+    w = make_window(models_project)
+    ws = w.set_workspace("models")
+
+    def start_then_cancel():
+        ws.db_panel.build.click()
+        assert not ws.db_panel.build.isEnabled()       # one job at a time
+        w.cancel_button.click()                         # the status bar's Cancel
+    _finish(qtbot, w.ctx, start_then_cancel, kind="cancelled")
+    assert w.ctx.project.load_viseme_db() is None and ws.db_panel.build.isEnabled()
+    assert "No database yet" in ws.db_panel.summary.text()
+
+
 @pytest.fixture
 def models_ws(make_window, models_project, qtbot):
     """(window, workspace) on a project whose database was built from the workspace."""
@@ -192,6 +212,14 @@ def test_tree_browser_leaves_and_members(trained, qtbot):
     leaf = model.leaves_for([tri])[0][c]
     assert tb.current_node() == leaf.node
     assert tb.member_ids() == list(leaf.members) and len(leaf.members) == leaf.count
+    # the cursor walks phone by phone (Shift+→) and the tree follows it
+    ws.fit.setFocus()
+    qtbot.keyClick(ws.fit, Qt.Key.Key_Right, Qt.KeyboardModifier.ShiftModifier)
+    qtbot.keyClick(ws.fit, Qt.Key.Key_Right, Qt.KeyboardModifier.ShiftModifier)
+    k2 = ws.fit.phone_at(ws.fit.time)
+    assert k2 >= 1 and ws.channel == ch                # the channel did not change
+    leaf_k2 = model.leaves_for([ws.fit_data.pieces[k2].triphone])[0][c]
+    assert tb.current_node() == leaf_k2.node
     # other channel: other tree
     ws.set_channel(model.channels[2])
     c2 = 2
@@ -263,4 +291,14 @@ def test_rename_and_delete_are_undoable(trained, qtbot, prompts):
     assert ws.model is None and "Loading" in ws.fit.message.text()
     qtbot.waitUntil(lambda: ws.model is not None)
     assert ws.model.to_json() == text and ws.fit_data is not None
+    assert ws.tree_browser.n_leaves() == ws.model.n_leaves[0]
+
+
+def test_training_while_another_tab_is_shown(models_ws, qtbot):
+    w, ws = models_ws
+    w.set_workspace("tracking")
+    _finish(qtbot, w.ctx, ws.train)                    # e.g. from the Models menu
+    assert ws.models_table.names == ["md-cart 1"] and ws._stale   # drawn when shown
+    w.set_workspace("models")
+    assert not ws._stale and ws.fit_data is not None
     assert ws.tree_browser.n_leaves() == ws.model.n_leaves[0]

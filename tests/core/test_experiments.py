@@ -151,3 +151,18 @@ def test_experiment_suite_writes_records_and_tables(small_utts, tmp_path):
     again = run_experiment("final", small_utts, tmp_path, cfg)
     assert [o.kind for o in again] == ["final"]
     assert [r["rmse"] for r in again[0].rows] == [r["rmse"] for r in outs[-1].rows]
+
+
+def test_eps_sweep_feeds_the_final_table(small_utts, tmp_path):
+    cfg = ExperimentConfig(test_fraction=0.1, n_subsets=3, seed=0, occupancy_values=(3,),
+                           improvement_values=(0.005,), max_folds=1, normalised=False,
+                           algorithms=("ss-cart",), eps_values=(0.01, 1.0))
+    outs = run_experiment("sweep-eps", small_utts, tmp_path, cfg)
+    assert [o.kind for o in outs] == ["sweep-occupancy", "sweep-improvement", "sweep-eps"]
+    rows = outs[-1].rows
+    assert [r["eps_rel"] for r in rows] == [0.01, 1.0] and rows[0]["rmse"] != rows[1]["rmse"]
+    best = min(rows, key=lambda r: r["rmse"])["eps_rel"]
+    fin = run_experiment("final", small_utts, tmp_path, cfg)
+    assert [o.kind for o in fin] == ["final"]                  # every sweep reused
+    tuned = [r for r in fin[0].rows if r["setting"] == "tuned"][0]
+    assert tuned["eps_rel"] == best and tuned["min_occupancy"] == 3

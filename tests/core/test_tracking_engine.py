@@ -3,16 +3,19 @@ from __future__ import annotations
 
 import importlib.util
 import json
+from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
-from conftest import REPO
 from core.errors import BadInput
 from core.model import MARKERS, MarkerTrack, PointStatus
 from core.tracking import interpolate_gaps, retrack, track_video
 from core.tracking.qc import flagged_frames
+
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _eval_module():
@@ -142,6 +145,26 @@ def test_interpolate_gaps():
     assert (only.status[5:9, 2] == PointStatus.MISSING).all()
 
 
+def test_interpolating_chosen_frames_replaces_flagged_points_but_not_corrections():
+    tr = MarkerTrack.empty(12, 25.0)
+    tr.xy[:, :, 0] = 10.0 * np.arange(12)[:, None]
+    tr.xy[:, :, 1] = 5.0
+    tr.status[:] = PointStatus.AUTO
+    tr.xy[4:8, 1, 1] = 40.0                       # four wrong, flagged points
+    tr.status[4:8, 1] = PointStatus.FLAGGED
+    tr.flags.update({(f, 1): ["jump"] for f in range(4, 8)})
+    tr.xy[6, 1] = (61.0, 5.5)                     # ... one of them corrected by hand
+    tr.status[6, 1] = PointStatus.CORRECTED
+    auto = interpolate_gaps(tr)                   # whole track: flagged points are kept
+    assert (auto.status[4:8, 1] == tr.status[4:8, 1]).all()
+    out = interpolate_gaps(tr, frames=range(4, 8))
+    assert out.status[[4, 5, 7], 1].tolist() == [PointStatus.INTERPOLATED] * 3
+    assert np.allclose(out.xy[[4, 5], 1, 0], [40.0, 50.0], atol=1.0)   # the correction anchors
+    assert np.abs(out.xy[[4, 5, 7], 1, 1] - 5.0).max() < 0.6
+    assert out.status[6, 1] == PointStatus.CORRECTED and tuple(out.xy[6, 1]) == (61.0, 5.5)
+    assert out.flags[(4, 1)] == ["jump"]
+
+
 def test_truncated_video_is_tracked_to_its_last_frame(vtl_dir, tmp_path):
     cap = cv2.VideoCapture(str(vtl_dir / "A_s1_0000.mp4"))
     avi = tmp_path / "clip.avi"
@@ -175,3 +198,30 @@ def test_bad_range_and_init(vtl_dir):
         track_video(video, start=500)
     with pytest.raises(BadInput, match="missing marker"):
         track_video(video, init={"nose": (300.0, 200.0)})
+
+
+def test_frames_before_the_first_clear_one_are_tracked_backwards(vtl_dir, tmp_path):
+    """The nose is covered on frames 0-3: the start is found on frame 4, then 0-3 backwards."""
+    truth = _truth(vtl_dir, "A_s1_0000")
+    cap = cv2.VideoCapture(str(vtl_dir / "A_s1_0000.mp4"))
+    avi = tmp_path / "covered.avi"
+    w = cv2.VideoWriter(str(avi), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (640, 480))
+    w.set(cv2.VIDEOWRITER_PROP_QUALITY, 95)
+    for f in range(30):
+        img = cap.read()[1]
+        if f < 4:
+            x, y = np.rint(truth[f, 0]).astype(int)
+            img[y - 7:y + 8, x - 7:x + 8] = img[y - 7:y + 8, x - 30:x - 15]   # skin over it
+        w.write(img)
+    w.release()
+    res = track_video(avi)
+    tr = res.track
+    assert res.report.init_frame == 4 and res.report.frames_read == 30
+    nose = MARKERS.index("nose")
+    for f in range(4):
+        assert "missing" in tr.flags.get((f, nose), [])
+        others = [i for i in range(6) if i != nose]
+        err = np.hypot(*(tr.xy[f, others] - truth[f, others]).T)
+        assert err.max() < 0.6
+    err = np.hypot(*(tr.xy[4:] - truth[4:30]).transpose(2, 0, 1))
+    assert np.median(err) < 0.3
