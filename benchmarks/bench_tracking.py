@@ -21,6 +21,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import shutil  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -179,6 +180,8 @@ def main(argv: list[str] | None = None) -> int:
           f">= 10x real time at 640x480 on one core {'OK' if ok_rt else 'MISSED'}")
     if a.json:
         a.json.write_text(json.dumps(results, indent=1))
+    if a.keep is None:
+        shutil.rmtree(work, ignore_errors=True)
     return 0 if ok_ratio and ok_rt else 1
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from PySide6.QtCore import Qt
-from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtGui import QAction
 from PySide6.QtWidgets import (QComboBox, QFileDialog, QLabel, QLineEdit, QScrollBar, QSplitter,
                                QToolBar, QVBoxLayout, QWidget, QHBoxLayout)
 
@@ -23,6 +23,7 @@ from core.errors import BadInput, VisemeLabError
 from core.model import Alignment
 from core.phonetics import Inventory
 from core.textgrid_io import validate_alignment
+from widgets.actions import make_action
 from widgets.spectrogram_view import SpectrogramView
 from widgets.tier_editor import TierEditor
 from widgets.validation_panel import ValidationPanel
@@ -165,16 +166,7 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
         self.transcript.editingFinished.connect(self._transcript_edited)
 
     def _action(self, text: str, slot, keys=(), tip: str = "", short: str = "") -> QAction:
-        a = QAction(text, self)
-        if short:
-            a.setIconText(short)
-        if keys:
-            a.setShortcuts([QKeySequence(k) for k in keys])
-        a.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
-        a.setToolTip(f"{tip or text}" + (f"  ({keys[0]})" if keys else ""))
-        a.triggered.connect(lambda _checked=False: slot())
-        self.addAction(a)
-        return a
+        return make_action(self, text, slot, keys, tip, short)
 
     def menu_actions(self) -> list[QAction | None]:
         return [self.act_play, self.act_play_interval, self.act_play_from, self.act_stop, None,

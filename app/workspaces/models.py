@@ -7,7 +7,7 @@ show what this workspace reads from the store, and redraw when the store says it
 from __future__ import annotations
 
 from PySide6.QtCore import QCoreApplication, Qt, QTimer
-from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtGui import QAction
 from PySide6.QtWidgets import QGroupBox, QScrollArea, QSplitter, QVBoxLayout, QWidget
 
 from app.workspaces import models_jobs as mj
@@ -16,6 +16,7 @@ from app.workspaces.models_loader import ModelLoader
 from app.workspaces.models_panels import (STYLE, DatabasePanel, EvaluationPanel, FitPanel,
                                           ModelsPanel, TrainPanel, model_rows)
 from core.errors import BadInput
+from widgets.actions import make_action
 from widgets.tree_browser import MemberRow, TreeBrowser
 
 SHORTCUTS = [
@@ -132,14 +133,7 @@ class ModelsWorkspace(QWidget, ModelsActions):
         self.tree_browser.sigFindRequested.connect(self.find_leaf)
 
     def _action(self, text: str, slot, keys=()) -> QAction:
-        a = QAction(text, self)
-        if keys:
-            a.setShortcuts([QKeySequence(k) for k in keys])
-            a.setToolTip(f"{text}  ({keys[0]})")
-        a.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
-        a.triggered.connect(lambda _checked=False: slot())
-        self.addAction(a)
-        return a
+        return make_action(self, text, slot, keys)
 
     def _build_actions(self) -> None:
         self.act_prev_model = self._action("Previous model", lambda: self.step_model(-1),

@@ -7,13 +7,14 @@ from __future__ import annotations
 import html
 
 from PySide6.QtCore import Qt, Signal
-from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtGui import QAction
 from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFormLayout, QGroupBox, QHBoxLayout,
                                QLabel, QLineEdit, QPushButton, QSizePolicy, QSpinBox, QVBoxLayout,
                                QWidget)
 
 from app.workspaces.models_jobs import SUBSETS, TrainSettings
 from core.trees import TreeParams
+from widgets.actions import make_action
 from widgets.fit_plot import FitPlot
 from widgets.metrics_table import MetricsTable, ModelRow, ModelTable, fmt
 
@@ -297,12 +298,7 @@ class FitPanel(QWidget):
             self._action("Show whole utterance", self.fit.fit, "F")]
 
     def _action(self, text: str, slot, key: str) -> QAction:
-        a = QAction(text, self)
-        a.setShortcut(QKeySequence(key))
-        a.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
-        a.triggered.connect(lambda _checked=False: slot())
-        self.addAction(a)
-        return a
+        return make_action(self, text, slot, key)
 
     @staticmethod
     def _fill(box: QComboBox, items: list[tuple[str, str]], current: str) -> None:

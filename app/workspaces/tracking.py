@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import numpy as np
 from PySide6.QtCore import Qt, QTimer
-from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtGui import QAction
 from PySide6.QtWidgets import (QComboBox, QLabel, QListWidget, QListWidgetItem, QSplitter,
                                QToolBar, QVBoxLayout, QWidget)
 
 from app.commands.tracking import (AcceptPoints, Group, MoveMarker, ReplaceTrack,
                                    changed_frames)
 from app.workspaces import tracking_jobs as tj
+from widgets.actions import make_action
 from widgets.flag_list import FlagList
 from widgets.timeline import STATUS_NAMES, Timeline
 from widgets.trajectory_plot import TrajectoryPlot
@@ -125,16 +126,7 @@ class TrackingWorkspace(QWidget):
         self.plot_choice.currentIndexChanged.connect(self._plot_mode_changed)
 
     def _action(self, text: str, slot, keys=(), tip: str = "", short: str = "") -> QAction:
-        a = QAction(text, self)
-        if short:
-            a.setIconText(short)
-        if keys:
-            a.setShortcuts([QKeySequence(k) for k in keys])
-        a.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
-        a.setToolTip(f"{tip or text}" + (f"  ({keys[0]})" if keys else ""))
-        a.triggered.connect(lambda _checked=False: slot())
-        self.addAction(a)
-        return a
+        return make_action(self, text, slot, keys, tip, short)
 
     def _build_actions(self) -> None:
         s = self.session

@@ -1,4 +1,4 @@
-"""Quality control of a track: per-point flags with reasons, confidences, and the alignment check.
+"""Quality control of a track: the reasons a point is flagged, and the alignment (bilabial) check.
 
 Reasons are short stable strings (the GUI and the CLI summary key on them):
 `missing`, `extra_detection`, `jump`, `geometry`, `low_contrast`, `distractor`, `occlusion`,
@@ -63,18 +63,6 @@ def geometry_problems(xy: np.ndarray, ref_width: float, p: QCParams) -> list[int
     if math.isfinite(w) and not (lo * ref_width <= w <= hi * ref_width):
         bad.update((LEFT, RIGHT))
     return sorted(bad)
-
-
-def near_boxes(xy: np.ndarray, boxes: np.ndarray, reach: float) -> np.ndarray:
-    """(M,) True where a box (N, 4) comes within `reach` px of a point (M, 2)."""
-    if len(boxes) == 0 or len(xy) == 0:
-        return np.zeros(len(xy), bool)
-    dx = np.maximum(np.maximum(boxes[None, :, 0] - xy[:, None, 0],
-                               xy[:, None, 0] - (boxes[None, :, 2] - 1)), 0.0)
-    dy = np.maximum(np.maximum(boxes[None, :, 1] - xy[:, None, 1],
-                               xy[:, None, 1] - (boxes[None, :, 3] - 1)), 0.0)
-    with np.errstate(invalid="ignore"):
-        return ((dx * dx + dy * dy) <= reach * reach).any(axis=1)
 
 
 def bilabial_flags(track: MarkerTrack, alignment: Alignment, p: QCParams = QCParams()
