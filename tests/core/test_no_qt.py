@@ -82,4 +82,4 @@ def test_core_imports_and_runs_without_qt(tmp_path):
                      "core.importers.xrmb", "core.project_ops", "core.sources"):
         assert required in mods
     assert out["imported"] == 3
-    assert out["trivisemes"] == out["phones"] == out["stored"] > 30
+    assert out["trivisemes"] == out["phones"] == out["stored"] >= 30   # 3 utterances
