@@ -366,9 +366,21 @@ class MainWindow(QMainWindow):
             if not self.ctx.prompts.confirm_import(self, folder, preview):
                 self.ctx.status("import cancelled; the project is unchanged")
                 return
+            project = self.ctx.project
+            there = {r.id for r in project.recordings()} if project is not None else set()
+            clash = [u.recording.id for u in preview.utterances if u.recording.id in there]
+            if clash and not self.ctx.prompts.confirm(
+                    self, "Replace recordings?",
+                    f"{len(clash)} recording(s) of this folder are already in the project "
+                    f"({', '.join(clash[:6])}{' …' if len(clash) > 6 else ''}).\n\nReplace "
+                    "them? Their markers, corrections, alignments and features in the project "
+                    "are replaced by the folder's (Undo does not bring them back)."):
+                self.ctx.status("import cancelled; the project is unchanged")
+                return
             from core.project_ops import import_corpus
             self.run_on_project(f"Importing {Path(folder).name}",
-                                lambda p, job: import_corpus(p, folder, job=job),
+                                lambda p, job: import_corpus(p, folder, job=job,
+                                                             replace_existing=bool(clash)),
                                 on_done=lambda rep: self.ctx.status(f"imported {folder}"))
         self.ctx.runner.run(f"Reading {Path(folder).name}", read, on_done=confirm,
                             on_failed=self._job_failed)
@@ -382,7 +394,8 @@ class MainWindow(QMainWindow):
                             on_done=lambda rep: self.ctx.status("viseme database built"))
 
     def _job_failed(self, outcome) -> None:
-        self.ctx.prompts.error(self, outcome.label, str(outcome.error))
+        from app.dialogs import error_text
+        self.ctx.prompts.error(self, outcome.label, error_text(outcome.error, outcome.trace))
 
     def _set_job_widgets(self, visible: bool) -> None:
         for w in (self.progress, self.cancel_button, self.job_label):

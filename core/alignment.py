@@ -61,8 +61,12 @@ def read_audio(path: str | Path) -> tuple[np.ndarray, int]:
     import soundfile as sf
 
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise BadInput("audio file not found", file=str(path))
+    if not path.is_file():
+        raise BadInput("is a folder, not an audio file", file=str(path))
+    if path.stat().st_size == 0:
+        raise BadInput("audio file is empty (0 bytes)", file=str(path))
     try:
         data, sr = sf.read(str(path), dtype="float64", always_2d=True)
     except Exception as exc:  # soundfile raises LibsndfileError / RuntimeError / TypeError

@@ -52,7 +52,9 @@ def import_utterances(project, utterances: Sequence[Utterance], folder: str | Pa
     if clash and not replace_existing:
         raise BadInput(f"{len(clash)} recording(s) already in the project: "
                        f"{', '.join(clash[:8])}{' ...' if len(clash) > 8 else ''}",
-                       file=str(project.path), hint="use --replace to re-import them")
+                       file=str(project.path),
+                       hint="re-import them with replace (visemelab import --replace), or "
+                            "remove them first")
     ids = [u.recording.id for u in utterances]
     if len(set(ids)) != len(ids):
         dup = sorted({i for i in ids if ids.count(i) > 1})

@@ -61,10 +61,21 @@ def blend_weights(u: np.ndarray, beta: float = DEFAULT_BETA, first: np.ndarray |
     return r, 1.0 - r - l, l
 
 
+MAX_RATE = 100_000.0
+"""Highest output rate in Hz (far above any video rate; a typo like 1e9 would exhaust memory)."""
+
+
+def check_rate(rate: float) -> float:
+    """The output rate as a float, or BadInput unless 0 < rate <= MAX_RATE."""
+    r = float(rate)
+    if not (math.isfinite(r) and 0.0 < r <= MAX_RATE):
+        raise BadInput(f"output rate must be a positive number of Hz up to {MAX_RATE:g}, "
+                       f"got {rate!r}", where="rate")
+    return r
+
+
 def _grid(phones: Sequence[Interval], rate: float) -> np.ndarray:
-    rate = float(rate)
-    if not (math.isfinite(rate) and rate > 0):
-        raise BadInput(f"output rate must be a positive number of Hz, got {rate!r}", where="rate")
+    rate = check_rate(rate)
     start, end = float(phones[0].start), float(phones[-1].end)
     n = int(math.floor((end - start) * rate + 1e-9)) + 1
     return start + np.arange(n) / rate

@@ -41,8 +41,9 @@ def run_align(args) -> int:
         return 2 if summary["failed"] else 0
     if not args.audio or args.text is None or not args.output:
         raise BadInput("align needs AUDIO, --text and -o OUT.TextGrid (or --project P.vlab)")
-    from core.fileio import atomic_path
+    from core.fileio import atomic_path, check_output_file
     from core.textgrid_io import write_alignment
+    check_output_file(args.output)
     alignment, report = align_audio(args.audio, args.text, pron, job=cli_job("align "))
     with atomic_path(args.output) as tmp:
         write_alignment(alignment, tmp)

@@ -43,7 +43,8 @@ def register(sub) -> None:
                    help="never open the workstation: run the pipeline and write the report")
     _corpus_options(p, default_n=8)
     p.add_argument("--force", action="store_true",
-                   help="write into DIR even if it holds files that are not a demo run's")
+                   help="write into DIR even if it holds files that are not a demo run's, "
+                        "and replace a DIR/demo.vlab made with other settings")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_demo_run)
 
@@ -123,13 +124,16 @@ def cmd_demo_run(args: argparse.Namespace) -> int:
     from core.demo.pipeline import is_run_folder, run_pipeline, summary_lines, write_report
     size = parse_size(args.size)
     out: Path = args.out
+    if out.exists() and not out.is_dir():
+        raise BadInput("output path exists and is not a folder", file=out)
     if not args.force and not is_run_folder(out):
         raise BadInput("the folder holds files that are not a demo run's; nothing was written",
                        file=out, hint="choose a new or empty folder, or pass --force")
     use_gui = not args.headless and gui_available()
     job = cli_job("demo-run ", args.quiet)
     report = run_pipeline(out, n_utterances=args.n, seed=args.seed, size=size, codec=args.codec,
-                          with_audio=not args.no_audio, build_only=use_gui, job=job)
+                          with_audio=not args.no_audio, build_only=use_gui, job=job,
+                          replace_project=args.force)
     if use_gui:
         from app.main import main
         print(f"opening the workstation on {report.project}", file=sys.stderr)

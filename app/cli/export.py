@@ -132,8 +132,8 @@ def _track(args):
     if len(args.inputs) != 2:
         raise BadInput("give MODEL.json PHONES.TextGrid (two files) or --features FEATURES.csv",
                        hint=f"got {len(args.inputs)} positional argument(s)")
+    from app.cli.models import read_phones
     from core.synthesis import check_beta, synthesise
-    from core.textgrid_io import read_alignment
     from core.trees import Model
     model_path, tg = args.inputs
     try:
@@ -141,9 +141,7 @@ def _track(args):
     except BadInput:
         raise BadInput(f"--blend-ramp must be in (0, 0.5], got {args.blend_ramp}") from None
     model = Model.load(model_path)
-    al = read_alignment(tg, phone_tier=args.tier, alphabet=args.alphabet)
-    if not al.phones:
-        raise BadInput("the phone tier is empty", file=tg, where=f"tier {args.tier}")
+    al = read_phones(tg, args.tier, args.alphabet)
     track = synthesise(model, al.phones, rate=args.fps, beta=beta)
     return track, f"{model.algorithm} model {Path(model_path).name} on {Path(tg).name}"
 
@@ -159,6 +157,11 @@ def cmd_export(args) -> int:
                        hint="use .csv (values per frame), .json (keyframes) or .py (Blender script)")
     if kind != "blender" and (args.object or args.audio):
         raise BadInput("--object and --audio only apply to a Blender script (-o OUT.py)")
+    if args.audio and not Path(args.audio).is_file():
+        raise BadInput("audio file not found" if not Path(args.audio).exists() else
+                       "is a folder, not an audio file", file=args.audio, where="--audio")
+    from core.fileio import check_output_file
+    check_output_file(out)
     try:
         fps = check_fps(args.fps)
     except BadInput:
@@ -184,6 +187,8 @@ def cmd_export(args) -> int:
 
 
 def cmd_export_map(args) -> int:
+    from core.fileio import check_output_file
+    check_output_file(args.output)
     skmap, fits = _map(args)
     skmap.save(args.output)
     if not args.quiet:

@@ -30,6 +30,12 @@ def run(args) -> int:
     if args.project is not None and not args.project.exists():
         raise BadInput("project file not found", file=str(args.project),
                        hint="create one with `visemelab import` or File ▸ New in the GUI")
+    args.size_px = _window_size(args.size)
+    if args.marker is not None and not 1 <= args.marker <= 6:
+        raise BadInput(f"--marker {args.marker}: markers are numbered 1 to 6")
+    if args.screenshot is not None:
+        from core.fileio import check_output_file
+        check_output_file(args.screenshot)
     from app.context import AppContext
     from app.dialogs import Prompts
     from app.main_window import MainWindow, create_app
@@ -56,8 +62,7 @@ def _set_up(window, ctx, args) -> None:
     """Open the project, workspace, recording, marker and frame the arguments ask for."""
     from core.errors import BadInput
     if args.screenshot is not None:
-        w, _, h = args.size.partition("x")
-        window.resize(int(w), int(h))
+        window.resize(*args.size_px)
     if args.project is not None:
         ctx.open_project(args.project)     # ProjectError → exit 2 with the message
     if args.workspace is not None:
@@ -75,6 +80,16 @@ def _set_up(window, ctx, args) -> None:
         ctx.session.select_marker(args.marker - 1)
     if args.frame is not None:
         ws.set_frame(args.frame)
+
+
+def _window_size(text: str) -> tuple[int, int]:
+    """--size WxH → (w, h) within 320..10000 pixels a side; BadInput otherwise."""
+    from app.cli.demo import parse_size
+    from core.errors import BadInput
+    w, h = parse_size(text)
+    if not (320 <= w <= 10000 and 240 <= h <= 10000):
+        raise BadInput(f"--size {w}x{h} is out of range", hint="e.g. 1600x1000")
+    return w, h
 
 
 def _screenshot(app, window, out: Path) -> int:

@@ -16,6 +16,8 @@ from app.cli.progress import cli_job
 from core.errors import BadInput
 
 ALGOS = ("md-cart", "km-cart", "ss-cart")
+MIN_PANEL, MAX_PANEL = 100, 8000
+"""Pixels per side of a plot-fit panel."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -152,6 +154,18 @@ def _load_model(path: str):
     return Model.load(path)
 
 
+def read_phones(path: str, tier: str, alphabet: str):
+    """The alignment of a phone TextGrid, validated (overlaps, zero lengths, unknown labels are
+    a BadInput naming file, tier and time); warnings go to stderr."""
+    from core.importers.corpus import read_alignment_checked
+    al, warnings_ = read_alignment_checked(Path(path), phone_tier=tier, alphabet=alphabet)
+    for w in warnings_:
+        print(f"warning: {w}", file=sys.stderr)
+    if not al.phones:
+        raise BadInput("the phone tier is empty", file=path, where=f"tier {tier}")
+    return al
+
+
 def _beta(b: float) -> float:
     if not 0.0 < b <= 0.5:
         raise BadInput(f"--blend-ramp must be in (0, 0.5], got {b}")
@@ -173,7 +187,9 @@ def _floats(text: str, what: str) -> tuple[float, ...]:
 
 def cmd_train(args) -> int:
     from core.trees import TreeParams, TreeWarning, train
+    from core.fileio import check_output_file
     from core.visemes import build_database
+    check_output_file(args.output)
     utts = _pick(_load(args.corpus_dir, args.project, args.quiet), args.ids)
     chans = tuple(c.strip() for c in args.channels.split(",") if c.strip()) if args.channels \
         else None
@@ -202,12 +218,14 @@ def cmd_train(args) -> int:
 def cmd_synth(args) -> int:
     from core.evaluation import synthesise_any
     from core.fileio import atomic_write_text
+    from core.fileio import check_output_file
     from core.phonetics import Inventory
-    from core.textgrid_io import read_alignment
+    from core.synthesis import MAX_RATE
+    if not 0 < args.rate <= MAX_RATE:
+        raise BadInput(f"--rate must be positive and at most {MAX_RATE:g} Hz, got {args.rate}")
+    check_output_file(args.output)
     model = _load_model(args.model)
-    al = read_alignment(args.textgrid, phone_tier=args.tier, alphabet=args.alphabet)
-    if not al.phones:
-        raise BadInput("the phone tier is empty", file=args.textgrid, where=f"tier {args.tier}")
+    al = read_phones(args.textgrid, args.tier, args.alphabet)
     inv = Inventory.default()
     for p in al.phones:
         if not inv.is_known(p.label):
@@ -215,8 +233,6 @@ def cmd_synth(args) -> int:
             raise BadInput(f"phone {p.label!r} is not in the inventory", file=args.textgrid,
                            where=f"tier {args.tier}, {p.start:.3f}-{p.end:.3f} s",
                            hint=f"did you mean {near!r}?" if near else "fix the label")
-    if not args.rate > 0:
-        raise BadInput(f"--rate must be positive, got {args.rate}")
     track = synthesise_any(model, al.phones, rate=args.rate, beta=_beta(args.blend_ramp))
     lines = ["time," + ",".join(track.channels)]
     for t, row in zip(track.times, track.values):
@@ -235,6 +251,11 @@ def cmd_evaluate(args) -> int:
                    label=model.algorithm, job=cli_job("evaluating ", quiet=args.quiet))
     if not res.utterances:
         raise BadInput("none of the listed utterances has phones and features", file=args.ids)
+    unscored = [f"{uid} ({', '.join(ch for c, ch in enumerate(res.channels) if n[c] == 0)})"
+                for uid, n in zip(res.utterances, res.scores["n"]) if (n == 0).any()]
+    if unscored:
+        print(f"warning: no measured samples, so no scores, for {len(unscored)} utterance(s): "
+              f"{'; '.join(unscored[:5])}{' ...' if len(unscored) > 5 else ''}", file=sys.stderr)
     if args.json:
         print(json.dumps(res.as_dict(), indent=1))
         return 0
@@ -268,6 +289,8 @@ def cmd_experiment(args) -> int:
         raise BadInput("--eps-values must be >= 0")
     if args.jobs < 1:
         raise BadInput(f"--jobs must be at least 1, got {args.jobs}")
+    from core.fileio import check_output_folder
+    check_output_folder(args.out)
     if args.folds is not None and args.folds < 1:
         raise BadInput(f"--folds must be at least 1, got {args.folds}")
     cfg = ExperimentConfig(test_fraction=args.test_fraction, n_subsets=args.subsets,
@@ -305,10 +328,15 @@ def cmd_plot_fit(args) -> int:
         corpus = models.pop()
     if not models:
         raise BadInput("give at least one MODEL.json")
+    from core.fileio import check_output_file
     try:
         w, h = (int(v) for v in args.size.lower().split("x"))
     except ValueError as exc:
         raise BadInput(f"--size must be WxH in pixels, got {args.size!r}") from exc
+    if not (MIN_PANEL <= w <= MAX_PANEL and MIN_PANEL <= h <= MAX_PANEL):
+        raise BadInput(f"--size {w}x{h} is out of range",
+                       hint=f"each side between {MIN_PANEL} and {MAX_PANEL} pixels")
+    check_output_file(args.output)
     loaded = [_load_model(m) for m in models]
     utts = _load(corpus, args.project, quiet=True)
     by_id = {u.recording.id: u for u in utts}

@@ -51,7 +51,8 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_validate)
 
 
-def _print_problems(problems: list[str], out=sys.stderr) -> None:
+def _print_problems(problems: list[str], out=None) -> None:
+    out = out if out is not None else sys.stderr
     for line in problems[:MAX_LISTED]:
         print(f"warning: {line}", file=out)
     if len(problems) > MAX_LISTED:
@@ -156,7 +157,11 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """visemelab validate FILE.TextGrid... : every problem with file, tier and time."""
+    import math
+
     from core.textgrid_io import validate_textgrid
+    if args.track_end is not None and not (math.isfinite(args.track_end) and args.track_end > 0):
+        raise BadInput(f"--track-end must be a positive number of seconds, got {args.track_end}")
     n_err = n_warn = 0
     for f in args.files:
         try:

@@ -41,12 +41,14 @@ def run_track(args) -> int:
     if args.start < 0:
         raise BadInput(f"--start {args.start} must be 0 or more", where="--start")
     alignment = None
-    if args.textgrid:
-        from core.textgrid_io import read_alignment
-        alignment = read_alignment(args.textgrid, phone_tier=args.phone_tier)
     out = Path(args.output)
     if out.exists() and out.is_dir():
         raise BadInput("output is a folder, not a file", file=str(out), where="-o")
+    from core.fileio import check_output_file
+    check_output_file(out)
+    if args.textgrid:
+        from app.cli.models import read_phones
+        alignment = read_phones(args.textgrid, args.phone_tier, "xsampa")
     result = track_video(args.video, init=init, start=args.start, end=args.end,
                          job=cli_job("track ", quiet=args.quiet), alignment=alignment)
     rep = result.report

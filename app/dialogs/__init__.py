@@ -43,3 +43,17 @@ class Prompts:
 
     def confirm(self, parent: QWidget | None, title: str, text: str) -> bool:
         return QMessageBox.question(parent, title, text) == QMessageBox.StandardButton.Yes
+
+
+def error_text(error: BaseException | str, trace: str = "") -> str:
+    """The text to show for a failed job or action: a VisemeLab error as it is (it names the
+    file and what is wrong); anything else is a bug, said so, with its trace on stderr."""
+    from core.errors import VisemeLabError
+    if isinstance(error, (VisemeLabError, str)):
+        return str(error)
+    if trace:
+        import sys
+        print(trace, file=sys.stderr)
+    return (f"An internal error (a bug in VisemeLab): {type(error).__name__}: {error}\n\n"
+            "Nothing half-done was saved. The details were printed on the console.")
+

@@ -126,8 +126,9 @@ class AlignmentActions:
         self.ctx.undo_stack.push(command)
         return command
 
-    def _error(self, title: str, exc) -> None:
-        self.ctx.prompts.error(self.window(), title, str(exc))
+    def _error(self, title: str, exc, trace: str = "") -> None:
+        from app.dialogs import error_text
+        self.ctx.prompts.error(self.window(), title, error_text(exc, trace))
 
     def _update_enabled(self, *_a) -> None:
         has = self.ctx.project is not None and bool(self.rec_id)
@@ -411,7 +412,8 @@ class AlignmentActions:
                                             if report.warnings else ""), 8000)
         self.ctx.runner.run(f"Aligning {rec_id}",
                             lambda job: align_recording(project, rec_id, pron, job=job),
-                            on_done=apply, on_failed=lambda o: self._error(o.label, o.error))
+                            on_done=apply,
+                            on_failed=lambda o: self._error(o.label, o.error, o.trace))
 
     def align_all(self) -> None:
         """Align every recording with a transcript and audio but no alignment (one undo step)."""
@@ -442,5 +444,6 @@ class AlignmentActions:
                 self.ctx.status(text if done else "every recording with a transcript is aligned")
         self.ctx.runner.run("Aligning unaligned recordings",
                             lambda job: align_pending(project, pron, job=job),
-                            on_done=apply, on_failed=lambda o: self._error(o.label, o.error))
+                            on_done=apply,
+                            on_failed=lambda o: self._error(o.label, o.error, o.trace))
 

@@ -100,7 +100,9 @@ class ModelsActions:
         self.ctx.undo_stack.push(cmd)
 
     def _job_failed(self, outcome) -> None:
-        self.ctx.prompts.error(self.window(), outcome.label, str(outcome.error))
+        from app.dialogs import error_text
+        self.ctx.prompts.error(self.window(), outcome.label,
+                               error_text(outcome.error, outcome.trace))
 
     def _update_enabled(self, *_a) -> None:
         busy = self.ctx.runner.busy

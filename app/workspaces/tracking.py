@@ -478,7 +478,9 @@ class TrackingWorkspace(QWidget):
                             on_failed=self._job_failed)
 
     def _job_failed(self, outcome) -> None:
-        self.ctx.prompts.error(self.window(), outcome.label, str(outcome.error))
+        from app.dialogs import error_text
+        self.ctx.prompts.error(self.window(), outcome.label,
+                               error_text(outcome.error, outcome.trace))
 
     def _update_enabled(self, *_a) -> None:
         has_track = self.session.track is not None and self.ctx.project is not None

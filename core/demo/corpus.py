@@ -10,6 +10,7 @@ import numpy as np
 
 from ..errors import BadInput
 from ..features import features_from_markers
+from ..fileio import ensure_folder
 from ..jobs import Job
 from ..model import CHANNELS, MARKERS, Alignment, MarkerTrack, PointStatus
 from .coarticulation import articulate
@@ -172,7 +173,7 @@ def generate_corpus(out_dir, n_utterances: int = 8, seed: int = 0, size=(640, 48
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise BadInput("output path exists and is not a folder", file=out)
-    out.mkdir(parents=True, exist_ok=True)
+    ensure_folder(out, "corpus folder")
     stale = set(_previous_files(out))
     geo = FaceGeometry.for_size((w, h))
     audio_on = bool(with_audio) and espeak_available()

@@ -129,11 +129,28 @@ def _corpus_args_match(corpus: Path, n: int, seed: int, size, codec: str, audio:
             and a.get("codec") == codec and a.get("with_audio") == audio)
 
 
+def _reusable_project(proj_path: Path, corpus: Path) -> bool:
+    """Whether OUT/demo.vlab opens and holds exactly the recordings of the corpus in OUT/corpus."""
+    from ..store import Project
+    try:
+        meta = json.loads((corpus / "corpus.json").read_text(encoding="utf-8"))
+        with Project.open(proj_path) as p:
+            return sorted(r.id for r in p.recordings()) == sorted(
+                u["id"] for u in meta["utterances"])
+    except Exception:  # unusable, or not from this corpus: not ours to reuse
+        return False
+
+
 def run_pipeline(out_dir: str | Path, n_utterances: int = 8, seed: int = 0, size=(640, 480),
                  codec: str = "MJPG", with_audio: bool = True, build_only: bool = False,
-                 job: Job | None = None) -> RunReport:
+                 job: Job | None = None, replace_project: bool = False) -> RunReport:
     """Generate (or reuse) the demo corpus in OUT/corpus, import it into OUT/demo.vlab, build the
-    database; unless build_only, train and evaluate the trees and check the tracker too."""
+    database; unless build_only, train and evaluate the trees and check the tracker too.
+
+    An existing OUT/demo.vlab that cannot be reused (other settings, other recordings, or not
+    openable) may hold the user's edits: it is replaced only with replace_project, else BadInput
+    before anything is written.
+    """
     from ..project_ops import build_database, import_corpus, project_info
     from ..store import Project
     job = job or Job()
@@ -142,7 +159,14 @@ def run_pipeline(out_dir: str | Path, n_utterances: int = 8, seed: int = 0, size
     proj_path = out / PROJECT_NAME
     report = RunReport(str(out), str(corpus), str(proj_path))
     t_start = time.perf_counter()
-    out.mkdir(parents=True, exist_ok=True)
+    if proj_path.exists() and not replace_project and not (
+            _corpus_args_match(corpus, n_utterances, seed, size, codec, with_audio)
+            and _reusable_project(proj_path, corpus)):
+        raise BadInput("the folder holds a project from an earlier run with other settings (or "
+                       "one that does not open); it may hold your edits, so nothing was written",
+                       file=proj_path, hint="pass --force to replace it, or choose another --out")
+    from ..fileio import ensure_folder
+    ensure_folder(out, "output folder")
 
     with _stage(report, "corpus") as st:
         reuse = _corpus_args_match(corpus, n_utterances, seed, size, codec, with_audio)

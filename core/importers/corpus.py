@@ -1,7 +1,8 @@
 """Read a corpus folder: per utterance `<id>.TextGrid` + features/markers CSV, video, wav (or EMA files).
 
-Everything is read and validated; nothing is written. Video is only recorded, never decoded
-(import must be fast); its frame size comes from `corpus.json` when that file gives one.
+Everything is read and validated; nothing is written. Of a video only the first frame is decoded
+(import must be fast), and of audio only the header, so that an empty or corrupt media file is
+reported here; the frame size comes from `corpus.json` when that file gives one.
 """
 from __future__ import annotations
 
@@ -10,12 +11,15 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import BadInput
 from ..features import features_from_markers
 from ..jobs import Job
 from ..model import SILENCE, Alignment, FeatureTrack, MarkerTrack, Recording, Utterance
 from ..textgrid_io import read_alignment, validate_textgrid
 from .csvio import frame_rate, read_features_csv, read_markers_csv
+from .media import probe_audio, probe_video
 
 VIDEO_EXTS: tuple[str, ...] = (".avi", ".mp4", ".mpg", ".mov")
 TRACK_TOLERANCE_FRAMES = 1.5
@@ -140,6 +144,8 @@ def _read_one(folder: Path, uid: str, files: dict[str, str], phone_tier: str, al
     if "markers" in files:
         markers = read_markers_csv(folder / files["markers"])
     video = files.get("video")
+    vinfo = probe_video(folder / video) if video else None
+    audio_s = probe_audio(folder / files["audio"]) if "audio" in files else None
     if features is None and markers is None and video is None:
         raise BadInput(f"utterance {uid!r} has a TextGrid but no {uid}.features.csv, "
                        f"{uid}.markers.csv or video ({', '.join(VIDEO_EXTS)})", file=tg)
@@ -147,6 +153,13 @@ def _read_one(folder: Path, uid: str, files: dict[str, str], phone_tier: str, al
         problems.append(f"{uid}: several videos; using {video}, ignoring {files['extra_video']}")
     if features is None and markers is not None:
         features = features_from_markers(markers)
+    if features is not None:
+        src = files.get("features", files.get("markers", ""))
+        empty = [c for c, col in zip(features.channels, features.values.T)
+                 if not np.isfinite(col).any()]
+        if empty:
+            problems.append(f"{folder / src}: channel(s) {', '.join(empty)} have no values (every "
+                            f"cell empty or NaN); their segments are left out of the database")
     if markers is not None and features is not None and len(markers.times) != len(features.times):
         problems.append(f"{uid}: markers.csv has {len(markers.times)} frames, features.csv "
                         f"{len(features.times)}")
@@ -159,10 +172,18 @@ def _read_one(folder: Path, uid: str, files: dict[str, str], phone_tier: str, al
         csv_name = str(folder / files.get("features", files.get("markers", "")))
         problems.extend(check_track_covers(alignment, track.end, fps, csv_name, tg.name))
     n_frames = len(markers.times) if markers is not None else (len(track.times) if track else 0)
+    if not n_frames and vinfo is not None and vinfo.n_frames:   # video only: as it says
+        n_frames, fps = vinfo.n_frames, vinfo.fps or fps
     duration = n_frames / fps if n_frames else float(alignment.xmax)
+    if audio_s is not None and n_frames and audio_s < 0.8 * duration - 0.1:
+        what = "video" if track is None else "track"
+        raise BadInput(f"the audio is {audio_s:.2f} s but the {what} is {duration:.2f} s",
+                       file=folder / files["audio"],
+                       hint="the audio file is truncated or belongs to another recording")
+    size = (_frame_size(meta) or (vinfo.size if vinfo else None)) if video else None
     rec = Recording(id=uid, video=video, audio=files.get("audio"), fps=float(fps),
                     n_frames=int(n_frames), duration=float(duration), transcript=texts.get(uid, ""),
-                    source="corpus", frame_size=_frame_size(meta) if video else None)
+                    source="corpus", frame_size=size)
     return Utterance(recording=rec, alignment=alignment, markers=markers, features=features), problems
 
 

@@ -37,7 +37,8 @@ def read_text(path: str | Path, what: str = "file") -> str:
             raise BadInput(f"{what} is not valid UTF-16 text", file=path) from None
     if b"\x00" in raw[:4096]:
         raise BadInput(f"{what} is a binary file, not text", file=path,
-                       hint="expected a comma-separated text file")
+                       hint="expected a comma-separated text file" if "CSV" in what
+                       else "expected a text file")
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -52,8 +53,15 @@ def _table(path: Path, required: tuple[str, ...], what: str) -> tuple[list[str],
     header = [h.strip() for h in lines[0].split(",")]
     missing = [c for c in required if c not in header]
     if missing:
-        raise BadInput(f"missing column(s) {', '.join(missing)}", file=path, where="header (row 1)",
-                       hint=f"expected the columns {','.join(required)}")
+        first = lines[0].strip()
+        sep = next((d for d in (";", "\t", "|") if d in first and "," not in first), None)
+        hint = f"expected the columns {','.join(required)}"
+        if sep is not None:
+            hint = f"the columns are separated by {sep!r}, not commas; {hint}"
+        elif '"' in first or "'" in first:
+            hint = f"write the header without quotes; {hint}"
+        raise BadInput(f"missing column(s) {', '.join(missing)} (the header is {first[:80]!r})",
+                       file=path, where="header (row 1)", hint=hint)
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise BadInput(f"duplicate column(s) {', '.join(dup)}", file=path, where="header (row 1)")
@@ -130,6 +138,10 @@ def read_markers_csv(path: str | Path) -> MarkerTrack:
     if np.isnan(frames).any() or (frames != np.round(frames)).any():
         k = int(np.flatnonzero(np.isnan(frames) | (frames != np.round(frames)))[0])
         raise BadInput("frame number is not a whole number", file=path, where=f"row {k + 2}, column frame")
+    if frames.size > 1 and (np.diff(frames) <= 0).any():
+        k = int(np.flatnonzero(np.diff(frames) <= 0)[0])
+        raise BadInput(f"frame numbers do not increase ({frames[k]:.0f} then {frames[k + 1]:.0f})",
+                       file=path, where=f"row {k + 3}, column frame")
     names = marker_names(header)
     xy = np.stack([np.stack([data[:, header.index(f"{m}_x")], data[:, header.index(f"{m}_y")]], axis=1)
                    for m in names], axis=1)

@@ -172,7 +172,8 @@ def create_file(path: Path, overwrite: bool = False) -> None:
                        file=str(path)) from exc
     if path.exists() or path.is_symlink():
         if not overwrite:
-            raise ProjectError(f"{path}: already exists; not replacing it (use overwrite=True)")
+            raise ProjectError(f"{path}: already exists; VisemeLab does not replace a project "
+                               f"file (choose another name, or open this one)")
         if not path.is_file():
             raise ProjectError(f"{path}: exists and is not a file; not replacing it")
     tmp = path.with_name(f".{path.name}.new-{os.getpid()}")

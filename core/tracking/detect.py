@@ -232,6 +232,7 @@ class _Grid:
     The patch around a point is (2 win + 5)^2: its outer one-pixel ring gives the surround, the
     inner (2 win + 1)^2 window the weights. `moments` maps window weights to
     [sum, sum x, sum y] over the round window and the same over a disc one pixel smaller.
+    `both` is the ring's offsets then the window's, as one (1, K) row (one gather for both).
     """
 
     R: int
@@ -239,20 +240,32 @@ class _Grid:
     core: np.ndarray        # flat offsets of the inner window
     moments: np.ndarray     # (W*W, 6) float32
     disc: np.ndarray        # (W*W,) bool inside the round window
+    both: np.ndarray        # (1, len(ring) + len(core)) ring then core offsets
 
 
+@dataclass(frozen=True)
+class _Template:
+    """The width-independent part of a _Grid: patch offsets as (dy, dx)."""
+
+    R: int
+    ring_yx: tuple[np.ndarray, np.ndarray]
+    core_yx: tuple[np.ndarray, np.ndarray]
+    moments: np.ndarray
+    disc: np.ndarray
+
+
+_TEMPLATES: dict[int, _Template] = {}
 _GRIDS: dict[tuple[int, int], _Grid] = {}
 
 
-def _grid(win: int, width: int) -> _Grid:
-    g = _GRIDS.get((win, width))
-    if g is None:
+def _template(win: int) -> _Template:
+    t = _TEMPLATES.get(win)
+    if t is None:
         R = win + 2
         o = np.arange(-R, R + 1)
         yy, xx = np.meshgrid(o, o, indexing="ij")
         yy, xx = yy.ravel(), xx.ravel()
-        flat = yy * width + xx
-        ring = flat[(np.abs(yy) == R) | (np.abs(xx) == R)]
+        ring = (np.abs(yy) == R) | (np.abs(xx) == R)
         inside = (np.abs(yy) <= win) & (np.abs(xx) <= win)
         cy, cx = yy[inside], xx[inside]
         r2 = cy ** 2 + cx ** 2
@@ -260,8 +273,20 @@ def _grid(win: int, width: int) -> _Grid:
         small = r2 <= (win - 0.5) ** 2
         mom = np.stack([disc, disc * cx, disc * cy, small, small * cx, small * cy],
                        axis=1).astype(np.float32)
-        g = _GRIDS[(win, width)] = _Grid(R, ring.astype(np.intp), flat[inside].astype(np.intp),
-                                         mom, disc)
+        t = _TEMPLATES[win] = _Template(R, (yy[ring], xx[ring]), (cy, cx), mom, disc)
+    return t
+
+
+def _grid(win: int, width: int) -> _Grid:
+    g = _GRIDS.get((win, width))
+    if g is None:
+        if len(_GRIDS) > 512:                  # ROI widths vary from frame to frame
+            _GRIDS.clear()
+        t = _template(win)
+        ring = (t.ring_yx[0] * width + t.ring_yx[1]).astype(np.intp)
+        core = (t.core_yx[0] * width + t.core_yx[1]).astype(np.intp)
+        g = _GRIDS[(win, width)] = _Grid(t.R, ring, core, t.moments, t.disc,
+                                         np.concatenate([ring, core])[None, :])
     return g
 
 
@@ -330,47 +355,84 @@ def measure(gray: np.ndarray, x, y, win: int, iters: int = 1, settle: float = 0.
     blob) until every centroid lies within `settle` px of its window's centre (the round
     window is a pixel wider than a marker's bright core, so up to 1 px off-centre is still
     unbiased), at most `iters` passes. The half-height area is the number of pixels of the
-    round window above surround + half the peak height.
+    round window above surround + half the peak height. See measure_lists() for plain lists.
     """
-    xs = [float(v) for v in x]
-    ys = [float(v) for v in y]
+    xs, ys, hh, ok, shift, area = measure_lists(gray, [float(v) for v in x],
+                                                [float(v) for v in y], win, iters, settle)
+    return (np.array(xs, dtype=np.float64), np.array(ys, dtype=np.float64),
+            np.array(hh, dtype=np.float64), np.array(ok, dtype=bool),
+            np.array(shift, dtype=np.float64), np.array(area, dtype=np.float64))
+
+
+_floor = math.floor
+_hypot = math.hypot
+
+
+def measure_lists(gray: np.ndarray, xs: list[float], ys: list[float], win: int,
+                  iters: int = 1, settle: float = 0.5
+                  ) -> tuple[list[float], list[float], list[float], list[bool], list[float],
+                             list[float]]:
+    """measure() on plain lists of floats, returning lists: the tracker's per-frame kernel.
+
+    One gather of each point's patch (ring and window together) and a handful of numpy calls
+    per pass; the per-point bookkeeping is plain Python, which beats numpy on six points.
+    """
     n = len(xs)
     gh, gw = gray.shape
     if n == 0 or gw < 2 * win + 5 or gh < 2 * win + 5:
-        z = np.zeros(n)
-        return np.array(xs), np.array(ys), z, np.zeros(n, bool), z, z
+        return list(xs), list(ys), [0.0] * n, [False] * n, [0.0] * n, [0.0] * n
     if not gray.flags.c_contiguous:
         gray = np.ascontiguousarray(gray)
     g = _grid(win, gw)
     R = g.R
+    nr = len(g.ring)
+    mid = nr // 2
+    offs = g.both
+    moments = g.moments
     flat = gray.reshape(-1)
-    hi_x, hi_y = gw - R - 1, gh - R - 1
+    hx, hy = gw - R - 1, gh - R - 1
+    lo = -settle
+    xi = yi = xc = yc = off = mom = bg = mx = wts = None
     for _ in range(max(1, iters)):
-        xi = [int(math.floor(v + 0.5)) for v in xs]
-        yi = [int(math.floor(v + 0.5)) for v in ys]
-        ok = [R <= a <= hi_x and R <= b <= hi_y for a, b in zip(xi, yi)]
-        xi = [min(max(a, R), hi_x) for a in xi]
-        yi = [min(max(b, R), hi_y) for b in yi]
-        base = np.array([b * gw + a for a, b in zip(xi, yi)])[:, None]
-        ring = flat[base + g.ring]
-        mid = ring.shape[1] // 2
-        bg = np.partition(ring, mid, axis=1)[:, mid].astype(np.float32)
-        core = flat[base + g.core].astype(np.float32)
-        height = core.max(axis=1) - bg
-        wts = core - (bg + 0.5 * height)[:, None]
+        xi = [_floor(v + 0.5) for v in xs]
+        yi = [_floor(v + 0.5) for v in ys]
+        xc = [R if a < R else hx if a > hx else a for a in xi]
+        yc = [R if b < R else hy if b > hy else b for b in yi]
+        patch = flat[np.array([[b * gw + a] for a, b in zip(xc, yc)]) + offs]
+        ring = patch[:, :nr].copy()
+        ring.partition(mid, axis=1)
+        bg = ring[:, mid]
+        wts = patch[:, nr:].astype(np.float32)
+        mx = wts.max(axis=1)
+        # weights above half height: grey - (surround + (peak - surround) / 2), clipped at 0
+        np.subtract(wts, ((mx + bg) * 0.5)[:, None], out=wts)
         np.maximum(wts, 0.0, out=wts)
-        mom = (wts @ g.moments).tolist()
-        off = [(mm[1] / mm[0], mm[2] / mm[0]) if mm[0] > 0 else (0.0, 0.0) for mm in mom]
-        xs = [a + o[0] for a, o in zip(xi, off)]
-        ys = [b + o[1] for b, o in zip(yi, off)]
-        if all(abs(o[0]) <= settle and abs(o[1]) <= settle for o in off):
+        mom = (wts @ moments).tolist()
+        xs = []
+        ys = []
+        off = []
+        done = True
+        for m, a, b in zip(mom, xc, yc):
+            s = m[0]
+            if s > 0:
+                ox = m[1] / s
+                oy = m[2] / s
+                if done and not (lo <= ox <= settle and lo <= oy <= settle):
+                    done = False
+            else:
+                ox = oy = 0.0
+            off.append((ox, oy))
+            xs.append(a + ox)
+            ys.append(b + oy)
+        if done:
             break
-    area = np.count_nonzero((wts > 0) & g.disc, axis=1).astype(np.float64)
-    hl = height.tolist()
-    good = np.array([o and h > 1.0 and mm[0] > 0 for o, h, mm in zip(ok, hl, mom)])
-    shift = np.array([math.hypot(mm[4] / mm[3] - o[0], mm[5] / mm[3] - o[1]) if mm[3] > 0 else 0.0
-                      for mm, o in zip(mom, off)])
-    return np.array(xs), np.array(ys), np.array(hl), good, shift, area
+    area = ((wts > 0) & g.disc).sum(axis=1).tolist()
+    hl = (mx - bg).tolist()
+    ok = [a == c and b == d and h > 1.0 and m[0] > 0
+          for a, c, b, d, h, m in zip(xi, xc, yi, yc, hl, mom)]
+    shift = [_hypot(m[4] / m[3] - o[0], m[5] / m[3] - o[1]) if m[3] > 0 else 0.0
+             for m, o in zip(mom, off)]
+    return xs, ys, hl, ok, shift, [float(v) for v in area]
 
 
 def centroid_window(gray: np.ndarray, x: float, y: float, win: int

@@ -236,16 +236,23 @@ class KalmanCV:
         """Advance one frame; returns the predicted positions."""
         d = self.d
         dd = d * d
-        for i in range(len(self.x)):
-            self.vx[i] *= d
-            self.vy[i] *= d
-            self.x[i] += self.vx[i]
-            self.y[i] += self.vy[i]
-            p11 = dd * self.p11[i]
-            self.p00[i] += 2 * d * self.p01[i] + p11 + self.q00
-            self.p01[i] = d * self.p01[i] + p11 + self.q01
-            self.p11[i] = p11 + self.q11
-        return list(zip(self.x, self.y))
+        d2 = 2 * d
+        q00, q01, q11 = self.q00, self.q01, self.q11
+        x, y, vx, vy = self.x, self.y, self.vx, self.vy
+        p00, p01, p11 = self.p00, self.p01, self.p11
+        for i in range(len(x)):
+            a = vx[i] * d
+            b = vy[i] * d
+            vx[i] = a
+            vy[i] = b
+            x[i] += a
+            y[i] += b
+            c = dd * p11[i]
+            e = p01[i]
+            p00[i] += d2 * e + c + q00
+            p01[i] = d * e + c + q01
+            p11[i] = c + q11
+        return list(zip(x, y))
 
     def sigma(self) -> list[float]:
         """Innovation standard deviation of each point, px."""
@@ -266,6 +273,28 @@ class KalmanCV:
         self.p11[i] -= k1 * p01
         self.p01[i] = (1 - k0) * p01
         self.p00[i] = (1 - k0) * self.p00[i]
+
+    def update_many(self, idx: list[int], xy: list) -> None:
+        """update(i, *xy[i]) for every i in idx (one call for the whole frame)."""
+        R = self.R
+        x, y, vx, vy = self.x, self.y, self.vx, self.vy
+        p00, p01, p11 = self.p00, self.p01, self.p11
+        for i in idx:
+            zx, zy = xy[i]
+            a = p00[i]
+            b = p01[i]
+            s = a + R
+            k0 = a / s
+            k1 = b / s
+            nx = zx - x[i]
+            ny = zy - y[i]
+            x[i] += k0 * nx
+            y[i] += k0 * ny
+            vx[i] += k1 * nx
+            vy[i] += k1 * ny
+            p11[i] -= k1 * b
+            p01[i] = (1 - k0) * b
+            p00[i] = (1 - k0) * a
 
     def damp(self, i: int, factor: float) -> None:
         """Slow point i down (it was not seen: stop it drifting away)."""

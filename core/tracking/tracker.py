@@ -18,7 +18,8 @@ from scipy.optimize import linear_sum_assignment
 
 from core.model import PointStatus
 
-from .detect import DetectParams, blob_shape, clip_box, components, measure, refine, to_gray
+from .detect import (DetectParams, blob_shape, clip_box, components, measure, measure_lists,
+                     refine, to_gray)
 from .identify import CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge
 from .qc import QCParams, geometry_problems
 
@@ -91,7 +92,11 @@ class Tracker:
     def gates(self) -> list[float]:
         """Gating radius of each marker for the next frame, px."""
         k, lo, hi = self.p.gate_sigma, self._gmin, self._gmax
-        return [min(max(k * s, lo), hi) for s in self.kf.sigma()]
+        out = []
+        for s in self.kf.sigma():
+            g = k * s
+            out.append(lo if g < lo else hi if g > hi else g)
+        return out
 
     def step(self, frame: np.ndarray, fixed: dict[int, np.ndarray] | None = None) -> StepResult:
         """Track one new frame; `fixed` maps marker index to a trusted (corrected) position."""
@@ -116,36 +121,40 @@ class Tracker:
         """
         win = self.win
         pad = win + 8                            # the window (win + 2) and a little room to move
-        x0 = math.floor(min(p[0] for p in pred) - pad)
-        y0 = math.floor(min(p[1] for p in pred) - pad)
-        x1 = math.ceil(max(p[0] for p in pred) + pad) + 1
-        y1 = math.ceil(max(p[1] for p in pred) + pad) + 1
-        x0, y0, x1, y1 = clip_box((x0, y0, x1, y1), self.size)
-        gray = to_gray(frame[y0:y1, x0:x1])
-        cx, cy, hh, ok, sh, ar = measure(gray, [p[0] - x0 for p in pred],
-                                         [p[1] - y0 for p in pred], win, iters=4, settle=1.0)
-        if not ok.all() or (sh > self.p.qc.distractor_shift).any():
+        px = [p[0] for p in pred]
+        py = [p[1] for p in pred]
+        w, h = self.size
+        x0 = max(0, math.floor(min(px) - pad))
+        y0 = max(0, math.floor(min(py) - pad))
+        x1 = min(w, math.ceil(max(px) + pad) + 1)
+        y1 = min(h, math.ceil(max(py) + pad) + 1)
+        gray = frame[y0:y1, x0:x1]
+        if gray.ndim == 3:
+            gray = to_gray(gray)
+        xs, ys, hh, ok, sh, ar = measure_lists(gray, [v - x0 for v in px], [v - y0 for v in py],
+                                               win, 4, 1.0)
+        if not all(ok) or max(sh) > self.p.qc.distractor_shift:
             return None
-        xs = (cx + x0).tolist()
-        ys = (cy + y0).tolist()
-        hh = hh.tolist()
-        ar = ar.tolist()
+        rc, ra = self.ref_contrast, self.ref_halfarea
         m = self.m
+        xs = [v + x0 for v in xs]
+        ys = [v + y0 for v in ys]
+        dist = []
         for i in range(m):
-            rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
-            if not (0.6 * rc <= hh[i] <= 1.8 * rc and 0.65 * ra <= ar[i] <= 1.6 * ra):
+            if not (0.6 * rc[i] <= hh[i] <= 1.8 * rc[i] and 0.65 * ra[i] <= ar[i] <= 1.6 * ra[i]):
                 return None
-            dx, dy = xs[i] - pred[i][0], ys[i] - pred[i][1]
-            if dx * dx + dy * dy > gate[i] * gate[i]:
+            d = math.hypot(xs[i] - px[i], ys[i] - py[i])
+            if d > gate[i]:
                 return None
+            dist.append(d)
         lim = (2 * self.radius) ** 2
         for i in range(m):
+            xi, yi = xs[i], ys[i]
             for j in range(i + 1, m):
-                if (xs[i] - xs[j]) ** 2 + (ys[i] - ys[j]) ** 2 < lim:
+                if (xi - xs[j]) ** 2 + (yi - ys[j]) ** 2 < lim:
                     return None                  # two markers on one blob
-        xy = [[a, b] for a, b in zip(xs, ys)]
-        dist = [math.hypot(xs[i] - pred[i][0], ys[i] - pred[i][1]) for i in range(m)]
-        return xy, [True] * m, [False] * m, hh, ar, dist, [[] for _ in range(m)]
+        return ([[a, b] for a, b in zip(xs, ys)], [True] * m, [False] * m, hh, ar, dist,
+                [[] for _ in range(m)])
 
     def _detect(self, frame, pred, gate, fixed):
         """Full path: detect blobs in the ROI, assign them, bridge the missing ones by flow."""
@@ -166,11 +175,10 @@ class Tracker:
         # sub-pixel centroids of the candidates (image coordinates)
         cands: list[list[float]] = []       # [x, y, contrast, shift, row, half-height area]
         if cand:
-            cx, cy, hh, ok, sh, ar = measure(gray, [rows[j][0] for j in cand],
-                                             [rows[j][1] for j in cand], win)
+            cx, cy, hh, ok, sh, ar = measure_lists(gray, [rows[j][0] for j in cand],
+                                                   [rows[j][1] for j in cand], win)
             min_c = self.dp.min_contrast
-            for x, y, h, o, s_, a_, j in zip(cx.tolist(), cy.tolist(), hh.tolist(), ok.tolist(),
-                                             sh.tolist(), ar.tolist(), cand):
+            for x, y, h, o, s_, a_, j in zip(cx, cy, hh, ok, sh, ar, cand):
                 if o and h >= min_c:
                     cands.append([x + x0, y + y0, h, s_, j, a_])
             if len(cands) > 1:
@@ -232,61 +240,75 @@ class Tracker:
                 xy[i] = [float(pos[0]), float(pos[1])]
                 status[i] = _CORRECTED
                 conf[i] = 1.0
-        have = [measured[i] or bridged[i] for i in range(m)]
-        for i in range(m):
-            if measured[i]:
-                if contrast[i] < q.low_contrast * self.ref_contrast[i]:
-                    reasons[i].append("low_contrast")
-                if area[i] < q.occlusion_area * self.ref_halfarea[i]:      # partly covered
-                    reasons[i].append("occlusion")
-                elif area[i] > q.merged_area * self.ref_halfarea[i] and "distractor" not in reasons[i]:
-                    reasons[i].append("distractor")   # grown: something bright touches it
+        rc, ra = self.ref_contrast, self.ref_halfarea
+        last, age = self.last, self.last_age
+        low_c, occ_a, merged_a = q.low_contrast, q.occlusion_area, q.merged_area
         limit = q.jump_frac * self.scale
+        gmin = self._gmin
+        have = [a or b for a, b in zip(measured, bridged)]
         for i in range(m):
+            r = reasons[i]
+            if measured[i]:
+                if contrast[i] < low_c * rc[i]:
+                    r.append("low_contrast")
+                if area[i] < occ_a * ra[i]:                  # partly covered
+                    r.append("occlusion")
+                elif area[i] > merged_a * ra[i] and "distractor" not in r:
+                    r.append("distractor")   # grown: something bright touches it
             if have[i]:
-                lx, ly = self.last[i]
-                if math.hypot(xy[i][0] - lx, xy[i][1] - ly) > limit * (1 + self.last_age[i]):
-                    reasons[i].append("jump")
-                elif self.last_age[i] and dist[i] > self._gmin:
-                    reasons[i].append("jump")        # found again, far from where it was lost
+                lx, ly = last[i]
+                if math.hypot(xy[i][0] - lx, xy[i][1] - ly) > limit * (1 + age[i]):
+                    r.append("jump")
+                elif age[i] and dist[i] > gmin:
+                    r.append("jump")        # found again, far from where it was lost
         for i in geometry_problems(xy, self.ref_width, q):
             if have[i] and "geometry" not in reasons[i]:
                 reasons[i].append("geometry")
-        for i in range(m):
-            if status[i] == _CORRECTED:
-                continue
-            if not have[i]:
-                status[i] = _MISSING
-            elif bridged[i]:
-                status[i] = _FLAGGED
-                conf[i] = 0.35
-            else:
-                c_ratio = min(contrast[i] / self.ref_contrast[i], 1.0)
-                a_ratio = min(area[i] / self.ref_halfarea[i], 1.0)
-                d_ratio = min(dist[i] / gate[i], 1.0)
-                cf = math.sqrt(c_ratio * a_ratio) * (1.0 - 0.5 * d_ratio * d_ratio)
-                if reasons[i]:
-                    status[i] = _FLAGGED
-                    cf *= 0.5
-                conf[i] = cf
-        # update the filters and the reference statistics
+        # status and confidence, then the filters and the reference statistics
         kf = self.kf
-        a = self.p.ema
+        ema = self.p.ema
+        clean = True
+        seen = []                                   # markers whose filter takes this position
         for i in range(m):
             if status[i] == _CORRECTED:
                 kf.reset(i, xy[i], vel=(kf.vx[i], kf.vy[i]))
-                self.last[i] = xy[i]
-                self.last_age[i] = 0
-            elif have[i]:
-                kf.update(i, xy[i][0], xy[i][1])
-                self.last[i] = xy[i]
-                self.last_age[i] = 0
-                if status[i] == _AUTO:
-                    self.ref_contrast[i] += a * (contrast[i] - self.ref_contrast[i])
-                    self.ref_halfarea[i] += a * (area[i] - self.ref_halfarea[i])
-            else:
+                last[i] = xy[i]
+                age[i] = 0
+                clean = False
+                continue
+            if not have[i]:
+                status[i] = _MISSING
                 kf.damp(i, 0.5)                               # lost: stop drifting
-                self.last_age[i] += 1
+                age[i] += 1
+                clean = False
+                continue
+            if bridged[i]:
+                status[i] = _FLAGGED
+                conf[i] = 0.35
+                clean = False
+            else:
+                c = contrast[i] / rc[i]
+                a_ = area[i] / ra[i]
+                d_ = dist[i] / gate[i]
+                if c > 1.0:
+                    c = 1.0
+                if a_ > 1.0:
+                    a_ = 1.0
+                if d_ > 1.0:
+                    d_ = 1.0
+                cf = math.sqrt(c * a_) * (1.0 - 0.5 * d_ * d_)
+                if reasons[i]:
+                    status[i] = _FLAGGED
+                    cf *= 0.5
+                    clean = False
+                else:
+                    rc[i] += ema * (contrast[i] - rc[i])
+                    ra[i] += ema * (area[i] - ra[i])
+                conf[i] = cf
+            seen.append(i)
+            last[i] = xy[i]
+            age[i] = 0
+        kf.update_many(seen, xy)
         if len(self._widths) < 10 and measured[LEFT] and measured[RIGHT]:
             self._widths.append(math.hypot(xy[RIGHT][0] - xy[LEFT][0],
                                            xy[RIGHT][1] - xy[LEFT][1]))
@@ -294,7 +316,7 @@ class Tracker:
         self.prev_frame = frame
         self.prev_xy = [xy[i] if have[i] or status[i] == _CORRECTED else [kf.x[i], kf.y[i]]
                         for i in range(m)]
-        self._clean = all(s == _AUTO for s in status)
+        self._clean = clean
         return StepResult(np.array(xy), np.array(status, dtype=np.int8),
                           np.array(conf, dtype=np.float32), reasons)
 

@@ -1,10 +1,21 @@
 """Robust video reading: seek by frame index, sequential reads without re-seeking, container times.
 
 `VideoReader` wraps `cv2.VideoCapture` so that callers (the tracker, the GUI's frame view) can ask
-for frame *i* and get exactly frame *i*: sequential requests are plain reads, short forward jumps
-are grabs, and long jumps are seeks that are verified against the frame's container timestamp
-(MPEG-1 seeks, for example, can land a few frames off). A truncated or corrupt file is readable
-up to its last good frame; `stopped_at` then says where reading failed.
+for frame *i* and get exactly frame *i*: sequential requests are plain reads, forward jumps are
+grabs while that is cheaper than a seek, and other jumps are seeks that are verified against the
+frame's container timestamp (MPEG-1 seeks, for example, can land a few frames off). A truncated
+or corrupt file is readable up to its last good frame; `stopped_at` then says where reading failed.
+
+What a seek costs: OpenCV's FFmpeg backend seeks to the key frame at or before i - 16 and decodes
+every frame from there to i, so even in an intra-only stream (MJPG, every frame a key frame) a
+seek decodes 17 frames. The reader therefore learns the key frames once (a scan of the packets,
+no decoding) and grabs forward whenever that decodes fewer frames than a seek would. For JPEG
+streams (MJPG), colour readers go further: they read the compressed packets (seeking among
+packets decodes nothing) and decode only the frame asked for, with OpenCV's JPEG decoder, so a
+random seek costs one decode. That decoder's pixels differ from FFmpeg's by a few grey levels at
+edges (different IDCT and chroma upsampling); the reader uses it only after checking that frame
+0 decodes to the same picture, and uses it for every frame, so a frame does not depend on how
+it was reached. Luma readers (the tracker) always decode with FFmpeg.
 """
 from __future__ import annotations
 
@@ -22,8 +33,11 @@ import numpy as np  # noqa: E402
 
 from core.errors import BadInput  # noqa: E402
 
-_FORWARD_GRAB_LIMIT = 48   # forward jumps up to this many frames are grabbed, not seeked
 _SEEK_BACKOFF = (0, 12, 48, 200)
+_PREROLL = 16              # OpenCV seeks to the key frame at or before target - 16, decodes on
+_SEEK_OVERHEAD = 2         # a seek's fixed cost (flush, demuxer seek), in decoded frames
+_KEY_SCAN = 3000           # packets scanned for key frames (beyond: the largest gap seen)
+_PACKET_SKIP = 64          # JPEG packets: forward jumps up to this are packet reads, not seeks
 
 
 class VideoReader:
@@ -38,16 +52,22 @@ class VideoReader:
     decode_threads: int | None = None
     """FFmpeg decoding threads for new readers (None: OpenCV's default, one per core)."""
 
-    def __init__(self, path: str | Path, cache_size: int = 16, luma: bool = False) -> None:
+    def __init__(self, path: str | Path, cache_size: int = 16, luma: bool = False,
+                 jpeg_packets: bool = True) -> None:
         """Open `path`; BadInput if it is missing, empty or unreadable.
 
         With `luma`, frames are the decoder's luma plane (2-D uint8, no colour conversion), which
         is all the tracker needs and much cheaper; it falls back to BGR frames where the
-        decoder's native format is not planar YUV (`self.luma` says which).
+        decoder's native format is not planar YUV (`self.luma` says which). With `jpeg_packets`
+        (colour readers only), a JPEG stream is decoded from its packets (see the module
+        docstring; `self.jpeg` says whether that is in use).
         """
         self.path = Path(path)
         self.luma = False
+        self.jpeg = False
         self._quiet = False         # raw-luma captures: keep OpenCV's format warning quiet
+        self._keys: np.ndarray | None = None      # key frame (packet) indices, once scanned
+        self._key_gap = 0                         # largest distance between key frames seen
         if not self.path.exists():
             raise BadInput("video file not found", file=str(self.path))
         if self.path.is_dir():
@@ -60,6 +80,8 @@ class VideoReader:
             raise BadInput("cannot open as a video (unknown format, or a truncated file "
                            "without its index)", file=str(self.path),
                            hint="check the file plays; an mp4 cut short loses its index")
+        code = int(self._cap.get(cv2.CAP_PROP_FOURCC) or 0)
+        self.fourcc = "".join(chr((code >> (8 * k)) & 0xFF) for k in range(4)).strip("\0 ")
         fps = float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0)
         self.fps = fps if np.isfinite(fps) and 1.0 <= fps <= 1000.0 else 25.0
         self.fps_from_container = self.fps == fps
@@ -82,6 +104,8 @@ class VideoReader:
         self.size = (int(w), int(h))
         if luma:
             first = self._try_luma(first)
+        elif jpeg_packets:
+            first = self._try_jpeg(first)
         self._remember(0, first)
         if self.n_frames_claimed <= 0:      # container does not say: count by reading once
             self.scan()
@@ -116,6 +140,11 @@ class VideoReader:
         ms = self._times_ms[: self.n_frames]
         known = ms[np.isfinite(ms)]
         return "container" if len(known) and self._container_times_sane(known) else "nominal"
+
+    @property
+    def intra_only(self) -> bool:
+        """Whether every frame is a key frame (from a scan of the packets; MJPG, for one)."""
+        return self.jpeg or bool(len(self._key_frames()) and self._key_gap <= 1)
 
     def frame(self, i: int) -> np.ndarray:
         """Frame `i` (BGR uint8, read-only: copy before drawing on it)."""
@@ -196,8 +225,10 @@ class VideoReader:
         return self.n_frames
 
     # ----- internals --------------------------------------------------------------------------
-    def _open(self, luma: bool | None = None) -> cv2.VideoCapture:
+    def _open(self, luma: bool | None = None, packets: bool | None = None) -> cv2.VideoCapture:
         luma = self.luma if luma is None else luma
+        if self.jpeg if packets is None else packets:        # compressed packets, no decoding
+            return cv2.VideoCapture(str(self.path), cv2.CAP_FFMPEG, [cv2.CAP_PROP_FORMAT, -1])
         params: list[int] = []
         if self.decode_threads:
             params += [cv2.CAP_PROP_N_THREADS, int(self.decode_threads)]
@@ -226,8 +257,8 @@ class VideoReader:
             cap.release()
             self._quiet = False
             return first_bgr
-        gray = cv2.cvtColor(first_bgr, cv2.COLOR_BGR2GRAY).astype(np.float64).ravel()
-        yy = y.astype(np.float64).ravel()
+        gray = cv2.cvtColor(first_bgr[::4, ::4], cv2.COLOR_BGR2GRAY).astype(np.float64).ravel()
+        yy = y[::4, ::4].astype(np.float64).ravel()          # a sample is enough to tell
         if gray.std() > 1 and yy.std() > 1 and np.corrcoef(gray, yy)[0, 1] < 0.98:
             cap.release()                       # not the luma plane after all
             self._quiet = False
@@ -239,6 +270,61 @@ class VideoReader:
         self._cache.clear()
         self._remember(0, y)
         return y
+
+    def _try_jpeg(self, first_bgr: np.ndarray) -> np.ndarray:
+        """Switch to decoding JPEG packets if the stream is JPEG and frame 0 decodes the same."""
+        if self.fourcc.upper() not in ("MJPG", "JPEG", "AVRN", "MJPA", "LJPG", "DMB1"):
+            return first_bgr
+        cap = self._open(packets=True)
+        try:
+            ok = cap.isOpened() and cap.grab()
+            key = ok and cap.get(cv2.CAP_PROP_LRF_HAS_KEY_FRAME) != 0
+            ok, pkt = cap.retrieve() if key else (False, None)
+            img = _decode_jpeg(pkt) if ok else None
+        except cv2.error:
+            img = None
+        if (img is None or img.shape != first_bgr.shape
+                or cv2.absdiff(img, first_bgr).mean() > 2.0):     # not the same picture
+            cap.release()
+            return first_bgr
+        self._cap.release()
+        self._cap = cap
+        self.jpeg = True
+        self._cur = 0
+        self._record_time(0)
+        return img
+
+    def _key_frames(self) -> np.ndarray:
+        """Indices of the key frames among the first packets (scanned once, nothing decoded)."""
+        if self._keys is None:
+            keys: list[int] = []
+            cap = self._open(packets=True)
+            try:
+                k = 0
+                while k < _KEY_SCAN and cap.isOpened() and cap.grab():
+                    if cap.get(cv2.CAP_PROP_LRF_HAS_KEY_FRAME) != 0:
+                        keys.append(k)
+                    k += 1
+            except cv2.error:
+                keys = []
+            finally:
+                cap.release()
+            self._keys = np.array(keys or [0], dtype=np.int64)
+            gaps = np.diff(np.append(self._keys, k if keys else 1))
+            self._key_gap = int(gaps.max()) if len(gaps) else 1
+        return self._keys
+
+    def _seek_cost(self, i: int) -> int:
+        """Frames a seek to frame i decodes: from the key frame at or before i - 16, to i."""
+        if self.jpeg:
+            return 1
+        keys = self._key_frames()
+        start = max(i - _PREROLL, 0)
+        if start <= keys[-1] + self._key_gap:
+            key = int(keys[np.searchsorted(keys, start, side="right") - 1])
+        else:                                # beyond the scan: assume the worst gap seen
+            key = start - self._key_gap + 1
+        return i - max(key, 0) + 1 + _SEEK_OVERHEAD
 
     def _remember(self, i: int, img: np.ndarray) -> None:
         if self.cache_size <= 0:
@@ -278,6 +364,10 @@ class VideoReader:
 
     def _read(self) -> tuple[bool, np.ndarray | None]:
         """The next frame; a raw-luma capture warns about its format, so it reads quietly."""
+        if self.jpeg:
+            if not self._cap.grab():
+                return False, None
+            return self._retrieve()
         if not self._quiet:
             return self._cap.read()
         level = cv2.utils.logging.getLogLevel()
@@ -304,8 +394,9 @@ class VideoReader:
         """Make frame i the grabbed frame: grab forward when close, else seek and verify."""
         if i == self._cur:
             return True
-        if 0 < i - self._cur <= _FORWARD_GRAB_LIMIT:
-            return self._grab_forward(i)
+        ahead = i - self._cur
+        if ahead > 0 and (ahead <= _PACKET_SKIP if self.jpeg else ahead < self._seek_cost(i)):
+            return self._grab_forward(i)         # decoding on is cheaper than a seek
         period_ms = 1000.0 / self.fps
         for back in _SEEK_BACKOFF:
             target = max(i - back, 0)
@@ -339,16 +430,36 @@ class VideoReader:
     def _goto_and_read(self, i: int) -> np.ndarray | None:
         if not self._grab_to(i):
             return None
-        if self._quiet:
-            level = cv2.utils.logging.getLogLevel()
-            cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
-            try:
-                ok, img = self._cap.retrieve()
-            finally:
-                cv2.utils.logging.setLogLevel(level)
-        else:
-            ok, img = self._cap.retrieve()
+        ok, img = self._retrieve()
         if not ok or img is None:
             self._mark_end(i, "frame could not be decoded")
             return None
         return img
+
+    def _retrieve(self) -> tuple[bool, np.ndarray | None]:
+        """Decode the grabbed frame (a JPEG packet, a raw-luma frame quietly, or plain BGR)."""
+        if self.jpeg:
+            ok, pkt = self._cap.retrieve()
+            img = _decode_jpeg(pkt) if ok else None
+            return img is not None, img
+        if not self._quiet:
+            return self._cap.retrieve()
+        level = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+        try:
+            return self._cap.retrieve()
+        finally:
+            cv2.utils.logging.setLogLevel(level)
+
+
+def _decode_jpeg(pkt: np.ndarray | None) -> np.ndarray | None:
+    """A BGR image from one JPEG packet, or None if it is not a whole JPEG."""
+    if pkt is None or pkt.size < 4:
+        return None
+    data = pkt.reshape(-1)
+    if data[0] != 0xFF or data[1] != 0xD8:          # no SOI marker: not a JPEG
+        return None
+    try:
+        return cv2.imdecode(data, cv2.IMREAD_COLOR)
+    except cv2.error:
+        return None

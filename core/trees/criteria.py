@@ -4,12 +4,22 @@ Every scorer takes the node's trajectories `X` (n, d) float64 and the answers `M
 the candidate questions, and returns one score per column (higher is better) plus a `scale`: the
 magnitude of the terms the score was computed from, used for the absolute floor of the tie
 tolerance. All work is matrix products over the mask, never a loop over members.
+
+Tree growth calls the criteria through `NodeData`, which computes a node's mean, centred data and
+deviation once and shares them; every number is computed by the same operations, in the same
+order, as the plain functions below, so both give bit-identical results (tests check this).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 import numpy as np
+
+try:                                   # the gufunc behind np.linalg.slogdet, without its checks
+    from numpy.linalg import _umath_linalg as _ul
+    _SLOGDET = _ul.slogdet
+except (ImportError, AttributeError):  # pragma: no cover - other numpy layouts
+    _SLOGDET = None
 
 LOG2PI = math.log(2.0 * math.pi)
 _CHUNK_ELEMENTS = 1 << 16          # n × questions × d elements per MD chunk (fits in cache)
@@ -32,30 +42,81 @@ def deviation(X: np.ndarray) -> float:
     return float(np.abs(X - X.mean(axis=0)).sum() / (n * d))
 
 
-def _side_means(X: np.ndarray, Mf: np.ndarray, ny: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+class NodeData:
+    """A node's trajectories with the statistics its criteria share, each computed once.
+
+    `mean`, `centred`, `deviation` and `std` equal X.mean(axis=0), X - X.mean(axis=0),
+    deviation(X) and X.std(axis=0) bit for bit (same operations in the same order).
+    """
+
+    __slots__ = ("idx", "X", "n", "mean", "_xc", "_dev", "_colsum", "_xt")
+
+    def __init__(self, P: np.ndarray, idx: np.ndarray) -> None:
+        self.idx = idx
+        self.n = n = len(idx)
+        if n == 1:
+            self.X = P[idx]
+            self.mean = self.X[0].copy()          # a one-row sum divided by 1 is the row itself
+        else:
+            self.X = X = P[idx]
+            self.mean = np.add.reduce(X, axis=0) / n if n else np.zeros(P.shape[1])
+        self._xc = self._dev = self._colsum = self._xt = None
+
+    @property
+    def centred(self) -> np.ndarray:
+        if self._xc is None:
+            self._xc = self.X - self.mean
+        return self._xc
+
+    @property
+    def deviation(self) -> float:
+        if self._dev is None:
+            n, d = self.X.shape
+            self._dev = float(np.abs(self.centred).sum() / (n * d)) if n else 0.0
+        return self._dev
+
+    @property
+    def colsum(self) -> np.ndarray:
+        """Column sums of the centred data."""
+        if self._colsum is None:
+            self._colsum = self.centred.sum(axis=0)
+        return self._colsum
+
+    @property
+    def transposed(self) -> np.ndarray:
+        """(1, d, n) contiguous centred data: members contiguous per point."""
+        if self._xt is None:
+            self._xt = np.ascontiguousarray(self.centred.T)[None]
+        return self._xt
+
+    def std(self) -> np.ndarray:
+        n, d = self.X.shape
+        if n <= 1:
+            return np.zeros(d)
+        xc = self.centred
+        return np.sqrt(np.add.reduce(np.square(xc), axis=0) / n)
+
+
+def _side_means(X: np.ndarray, Mf: np.ndarray, ny: np.ndarray,
+                colsum: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(q, d) means of the yes and the no child of every question."""
     n = X.shape[0]
     sy = Mf.T @ X
-    sn = X.sum(axis=0)[None, :] - sy
+    sn = (X.sum(axis=0) if colsum is None else colsum)[None, :] - sy
     return sy / ny[:, None], sn / (n - ny)[:, None]
 
 
-def delta_d(X: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """Occupancy-weighted deviation improvement ΔD of every column of M (each child non-empty).
-
-    ΔD = D(parent) - |yes|/|parent|·D(yes) - |no|/|parent|·D(no); the weights cancel the
-    1/|child| of D, so the children's part is the total absolute deviation of every member
-    around its own child's mean, over n·d.
-    """
-    n, d = X.shape
+def _delta_d(Xc: np.ndarray, parent: float, colsum: np.ndarray | None, Xt: np.ndarray | None,
+             M: np.ndarray) -> np.ndarray:
+    """ΔD of every column of M from the node's centred data and parent deviation."""
+    n, d = Xc.shape
     q = M.shape[1]
-    Xc = X - X.mean(axis=0)                    # centring changes no deviation, helps precision
-    parent = float(np.abs(Xc).sum() / (n * d))
     Mf = M.astype(np.float64)
     ny = Mf.sum(axis=0)
-    mu_y, mu_n = _side_means(Xc, Mf, ny)
+    mu_y, mu_n = _side_means(Xc, Mf, ny, colsum)
     total = np.empty(q)
-    Xt = np.ascontiguousarray(Xc.T)[None]             # (1, d, n): members contiguous, 4x faster
+    if Xt is None:
+        Xt = np.ascontiguousarray(Xc.T)[None]             # (1, d, n): members contiguous, 4x faster
     Mt = np.ascontiguousarray(M.T)
     step = max(1, _CHUNK_ELEMENTS // max(1, n * d))
     for a in range(0, q, step):
@@ -68,17 +129,29 @@ def delta_d(X: np.ndarray, M: np.ndarray) -> np.ndarray:
     return parent - total / (n * d)
 
 
-def kmeans2(X: np.ndarray) -> np.ndarray:
-    """Deterministic 2-means labels (n,) bool: centres seeded from the principal direction.
+def delta_d(X: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """Occupancy-weighted deviation improvement ΔD of every column of M (each child non-empty).
 
-    The node is split at its mean along the first principal component, the two halves' means
-    seed a few Lloyd iterations (no random restarts). A node without spread gives one class.
+    ΔD = D(parent) - |yes|/|parent|·D(yes) - |no|/|parent|·D(no); the weights cancel the
+    1/|child| of D, so the children's part is the total absolute deviation of every member
+    around its own child's mean, over n·d.
     """
-    n = X.shape[0]
+    n, d = X.shape
+    Xc = X - X.mean(axis=0)                    # centring changes no deviation, helps precision
+    parent = float(np.abs(Xc).sum() / (n * d))
+    return _delta_d(Xc, parent, None, None, M)
+
+
+def delta_d_node(node: NodeData, M: np.ndarray) -> np.ndarray:
+    """delta_d(node.X, M), reusing the node's centred data (bit-identical)."""
+    return _delta_d(node.centred, node.deviation, node.colsum, node.transposed, M)
+
+
+def _kmeans2_centred(Xc: np.ndarray) -> np.ndarray:
+    n = Xc.shape[0]
     labels = np.zeros(n, dtype=bool)
     if n < 2:
         return labels
-    Xc = X - X.mean(axis=0)
     cov = Xc.T @ Xc
     if not np.any(cov):
         return labels
@@ -101,6 +174,17 @@ def kmeans2(X: np.ndarray) -> np.ndarray:
     return labels
 
 
+def kmeans2(X: np.ndarray) -> np.ndarray:
+    """Deterministic 2-means labels (n,) bool: centres seeded from the principal direction.
+
+    The node is split at its mean along the first principal component, the two halves' means
+    seed a few Lloyd iterations (no random restarts). A node without spread gives one class.
+    """
+    if X.shape[0] < 2:
+        return np.zeros(X.shape[0], dtype=bool)
+    return _kmeans2_centred(X - X.mean(axis=0))
+
+
 def _entropy2(k: np.ndarray, n: np.ndarray) -> np.ndarray:
     """Binary entropy (bits) of k successes out of n, elementwise; 0·log 0 = 0."""
     p = np.divide(k, n, out=np.zeros_like(k, dtype=np.float64), where=n > 0)
@@ -111,23 +195,28 @@ def _entropy2(k: np.ndarray, n: np.ndarray) -> np.ndarray:
     return out
 
 
-def information_gain(labels: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """IG = H(parent) - Σ_j p_j·H(child_j) (bits) of the class labels for every column of M."""
-    n = labels.shape[0]
-    y = labels.astype(np.float64)
-    Mf = M.astype(np.float64)
-    q = M.shape[1]
-    ny = Mf.sum(axis=0)
-    ky = y @ Mf
-    k_all = np.concatenate([[y.sum()], ky, y.sum() - ky])
+def _information_gain(y_sum: float, ky: np.ndarray, ny: np.ndarray, n: int) -> np.ndarray:
+    q = ny.shape[0]
+    k_all = np.concatenate([[y_sum], ky, y_sum - ky])
     n_all = np.concatenate([[float(n)], ny, n - ny])
     h = _entropy2(k_all, n_all)
     return h[0] - (ny / n) * h[1:q + 1] - ((n - ny) / n) * h[q + 1:]
 
 
+def information_gain(labels: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """IG = H(parent) - Σ_j p_j·H(child_j) (bits) of the class labels for every column of M."""
+    n = labels.shape[0]
+    y = labels.astype(np.float64)
+    Mf = M.astype(np.float64)
+    return _information_gain(y.sum(), y @ Mf, Mf.sum(axis=0), n)
+
+
 def _logdet(S: np.ndarray, floor: float) -> np.ndarray:
     """log|Σ| of a stack of symmetric matrices; singular or indefinite ones by clipped eigenvalues."""
-    sign, ld = np.linalg.slogdet(S)
+    if _SLOGDET is not None:
+        sign, ld = _SLOGDET(S, signature="d->dd")
+    else:  # pragma: no cover
+        sign, ld = np.linalg.slogdet(S)
     bad = (sign <= 0) | ~np.isfinite(ld)
     if bad.any():
         ev = np.linalg.eigvalsh(S[bad])
@@ -154,6 +243,10 @@ class GaussianStats:
         self.iu = np.triu_indices(d)
         self.outer = self.X[:, self.iu[0]] * self.X[:, self.iu[1]]      # (N, d(d+1)/2)
         self.diag = np.flatnonzero(self.iu[0] == self.iu[1])
+        tri = np.empty((d, d), dtype=np.intp)                            # full matrix ← triangle
+        tri[self.iu[0], self.iu[1]] = np.arange(len(self.iu[0]))
+        tri[self.iu[1], self.iu[0]] = np.arange(len(self.iu[0]))
+        self.full = tri.ravel()
         self.eps = eps
         self.floor = floor
 
@@ -171,13 +264,13 @@ class GaussianStats:
         s2u = np.empty((2 * q + 1, O.shape[1]))
         s1[0], s2u[0] = X.sum(axis=0), O.sum(axis=0)
         s1[1:q + 1], s2u[1:q + 1] = Mf.T @ X, Mf.T @ O
-        s1[q + 1:], s2u[q + 1:] = s1[0] - s1[1:q + 1], s2u[0] - s2u[1:q + 1]
-        mu = s1 / count[:, None]
-        cu = s2u / count[:, None] - mu[:, self.iu[0]] * mu[:, self.iu[1]]
+        np.subtract(s1[0], s1[1:q + 1], out=s1[q + 1:])
+        np.subtract(s2u[0], s2u[1:q + 1], out=s2u[q + 1:])
+        cnt = count[:, None]
+        mu = s1 / cnt
+        cu = s2u / cnt - mu[:, self.iu[0]] * mu[:, self.iu[1]]
         cu[:, self.diag] += self.eps
-        cov = np.empty((2 * q + 1, d, d))
-        cov[:, self.iu[0], self.iu[1]] = cu
-        cov[:, self.iu[1], self.iu[0]] = cu
+        cov = cu[:, self.full].reshape(2 * q + 1, d, d)
         ll = gaussian_loglik(count, _logdet(cov, self.floor), d)
         return ll[1:q + 1] + ll[q + 1:] - ll[0], abs(float(ll[0]))
 
@@ -197,8 +290,8 @@ class Criterion:
     def __init__(self, P: np.ndarray, eps: float, eps_floor: float):
         self.P = P
 
-    def score(self, idx: np.ndarray, X: np.ndarray, M: np.ndarray, node_dev: float) -> Scores:
-        """Scores of the columns of M for the node with members idx (data X = P[idx])."""
+    def score(self, node: NodeData, M: np.ndarray) -> Scores:
+        """Scores of the columns of M for the node (its members' data and statistics)."""
         raise NotImplementedError
 
 
@@ -207,8 +300,8 @@ class MDCriterion(Criterion):
 
     name = "md-cart"
 
-    def score(self, idx, X, M, node_dev):
-        return Scores(delta_d(X, M), node_dev)
+    def score(self, node, M):
+        return Scores(delta_d_node(node, M), node.deviation)
 
 
 class KMCriterion(Criterion):
@@ -216,8 +309,11 @@ class KMCriterion(Criterion):
 
     name = "km-cart"
 
-    def score(self, idx, X, M, node_dev):
-        return Scores(information_gain(kmeans2(X), M), 1.0)
+    def score(self, node, M):
+        labels = _kmeans2_centred(node.centred)
+        Mf = M.astype(np.float64)
+        y = labels.astype(np.float64)
+        return Scores(_information_gain(y.sum(), y @ Mf, Mf.sum(axis=0), node.n), 1.0)
 
 
 class SSCriterion(Criterion):
@@ -229,8 +325,8 @@ class SSCriterion(Criterion):
         super().__init__(P, eps, eps_floor)
         self.stats = GaussianStats(P, eps, eps_floor)
 
-    def score(self, idx, X, M, node_dev):
-        gain, scale = self.stats.gain(idx, M)
+    def score(self, node, M):
+        gain, scale = self.stats.gain(node.idx, M)
         return Scores(gain, max(scale, 1.0))
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BadInput
-from .criteria import CRITERIA, Criterion, MDCriterion, deviation, delta_d
+from .criteria import CRITERIA, Criterion, MDCriterion, NodeData, deviation, delta_d_node
 
 TIE_RTOL = 1e-9
 """Relative tolerance under which two scores count as tied (METHOD §4, settled points)."""
@@ -87,11 +87,30 @@ class GrownTree:
 def _canonical_partitions(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Group columns that split the members identically (a column or its complement).
 
-    Returns the column index of one representative per group and, per column, its group.
+    Returns the column index of one representative per group (the first column of each group,
+    groups in the byte order of their packed canonical bits) and, per column, its group.
     """
-    flip = M[0:1, :]
-    canon = M ^ flip                           # every canonical column says "no" for member 0
-    packed = np.packbits(canon, axis=0).T.copy()
+    n, c = M.shape
+    if c == 1:
+        return np.zeros(1, dtype=np.intp), np.zeros(1, dtype=np.intp)
+    canon = M ^ M[0:1, :]                      # every canonical column says "no" for member 0
+    packed = np.packbits(canon, axis=0)        # (ceil(n/8), c), member 0 the highest bit
+    if n <= 64:
+        # the packed bytes read as one big-endian integer sort like the bytes themselves
+        buf = np.zeros((c, 8), dtype=np.uint8)
+        buf[:, :packed.shape[0]] = packed.T
+        keys = buf.view(">u8").ravel()
+        if (keys == keys[0]).all():
+            return np.zeros(1, dtype=np.intp), np.zeros(c, dtype=np.intp)
+        perm = np.argsort(keys, kind="stable")  # what np.unique(return_index=True) does
+        sk = keys[perm]
+        new = np.empty(c, dtype=bool)
+        new[0] = True
+        np.not_equal(sk[1:], sk[:-1], out=new[1:])
+        inverse = np.empty(c, dtype=np.intp)
+        inverse[perm] = np.cumsum(new) - 1
+        return perm[new], inverse
+    packed = packed.T.copy()
     view = packed.view(np.dtype((np.void, packed.shape[1])))[:, 0]
     _, first, inverse = np.unique(view, return_index=True, return_inverse=True)
     return first, inverse.reshape(-1)
@@ -117,6 +136,7 @@ def grow(P: np.ndarray, A: np.ndarray, algorithm: str, params: TreeParams,
     """
     P = np.asarray(P, dtype=np.float64)
     A = np.asarray(A, dtype=bool)
+    rank = np.asarray(rank)
     n_all, d = P.shape
     m = int(params.min_occupancy)
     root_dev = deviation(P)
@@ -126,37 +146,41 @@ def grow(P: np.ndarray, A: np.ndarray, algorithm: str, params: TreeParams,
     eps_floor = eps if eps > 0 else max(1e-12 * var_root, 1e-300)
     criterion = CRITERIA[algorithm](P, eps, eps_floor)
     nodes: list[GrownNode] = []
+    data: dict[int, NodeData] = {}
     queue: deque[tuple[int, tuple[int, ...]]] = deque()
+    big = np.iinfo(np.int64).max
 
     def new_node(members: np.ndarray) -> int:
-        node = GrownNode(len(nodes), members, P[members].mean(axis=0) if len(members) else
-                         np.zeros(d))
+        nd = NodeData(P, members)
+        node = GrownNode(len(nodes), members, nd.mean)
         nodes.append(node)
+        data[node.id] = nd
         return node.id
 
     queue.append((new_node(np.arange(n_all)), tuple(forced)))
     while queue:
         nid, pending = queue.popleft()
         node = nodes[nid]
+        nd = data.pop(nid)
         idx = node.members
         n = len(idx)
-        X = P[idx]
         split = None
         if n >= 2 * m and n > 1:
             rows = A[idx]
+            ny = rows.sum(axis=0)
             for k, col in enumerate(pending):
-                ny = int(rows[:, col].sum())
-                if ny >= m and n - ny >= m:
-                    dd = float(delta_d(X, rows[:, [col]])[0])
+                c = int(ny[col])
+                if c >= m and n - c >= m:
+                    dd = float(delta_d_node(nd, rows[:, [col]])[0])
                     split = (col, True, dd, None, pending[k + 1:])
                     break
             if split is None:
-                split = _greedy(criterion, idx, X, rows, rank, m, threshold)
+                split = _greedy(criterion, nd, rows, ny, rank, m, threshold, big)
         if split is None:
-            node.std = X.std(axis=0) if n else np.zeros(d)
+            node.std = nd.std() if n else np.zeros(d)
             continue
         col, is_forced, dd, score, rest = split
-        answer = A[idx, col]
+        answer = rows[:, col]
         node.question, node.forced, node.delta_d, node.score = col, is_forced, dd, score
         node.yes = new_node(idx[answer])
         node.no = new_node(idx[~answer])
@@ -165,26 +189,31 @@ def grow(P: np.ndarray, A: np.ndarray, algorithm: str, params: TreeParams,
     return GrownTree(nodes, root_dev, threshold, eps)
 
 
-def _greedy(criterion: Criterion, idx: np.ndarray, X: np.ndarray, rows: np.ndarray,
-            rank: np.ndarray, m: int, threshold: float):
+def _greedy(criterion: Criterion, nd: NodeData, rows: np.ndarray, ny: np.ndarray,
+            rank: np.ndarray, m: int, threshold: float, big: int):
     """The greedy split of one node, or None when no question qualifies."""
-    n = X.shape[0]
-    ny = rows.sum(axis=0)
+    n = nd.n
     cand = np.flatnonzero((ny >= m) & (n - ny >= m))
     if len(cand) == 0:
         return None
-    reps, group = _canonical_partitions(rows[:, cand])
-    sc = criterion.score(idx, X, rows[:, cand[reps]], deviation(X))
-    scores = sc.values[group]                       # every question gets its partition's score
-    scores = np.where(np.isfinite(scores), scores, -np.inf)
-    if not np.isfinite(scores).any():
+    sub = rows[:, cand]
+    reps, group = _canonical_partitions(sub)
+    sc = criterion.score(nd, rows[:, cand[reps]])
+    vals = sc.values                                # one score per partition
+    vals = np.where(np.isfinite(vals), vals, -np.inf)
+    if not np.isfinite(vals).any():
         return None
-    j = choose(scores, sc.scale, rank[cand])
+    # choose() over every candidate question, each scored with its partition's score
+    best = float(np.max(vals))
+    tol = max(TIE_RTOL * abs(best), TIE_ATOL_SCALE * abs(sc.scale))
+    tied = (vals >= best - tol)[group]
+    j = int(np.argmin(np.where(tied, rank[cand], big)))
     col = int(cand[j])
+    score = float(vals[group[j]])
     if isinstance(criterion, MDCriterion):
-        dd = float(scores[j])
+        dd = score
     else:
-        dd = float(delta_d(X, rows[:, [col]])[0])
+        dd = float(delta_d_node(nd, rows[:, [col]])[0])
     if not (dd >= threshold and dd > 0.0):         # a split that improves nothing is no split
         return None
-    return col, False, dd, float(scores[j]), ()
+    return col, False, dd, score, ()

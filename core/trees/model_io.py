@@ -20,7 +20,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -195,25 +194,49 @@ class Model:
         return _model_from_dict(data, file)
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the JSON atomically (a temporary file renamed into place)."""
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent or ".")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(self.to_json())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        """Write the JSON atomically (a temporary file renamed into place); BadInput if the
+        path is a folder or its folder cannot be made."""
+        from ..fileio import atomic_write_text
+        atomic_write_text(path, self.to_json())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Model":
+        """Read and validate a model file; ModelError saying what the file is if not a model."""
+        p = Path(path)
+        if not p.exists():
+            raise ModelError("model file not found", file=str(p),
+                             hint="train one with `visemelab train ... -o MODEL.json`")
+        if p.is_dir():
+            raise ModelError("is a folder, not a model file", file=str(p))
         try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ModelError(f"cannot read model file: {exc}", file=str(path)) from exc
-        return cls.from_json(text, file=str(path))
+            raw = p.read_bytes()
+        except OSError as exc:
+            raise ModelError(f"cannot read model file: {exc.strerror or exc}",
+                             file=str(p)) from exc
+        kind = _other_kind(raw)
+        if kind:
+            raise ModelError(f"this is {kind}, not a model file", file=str(p),
+                             hint="a model is the JSON written by `visemelab train`")
+        try:
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise ModelError(f"not a model file: not UTF-8 text (bad byte at offset {exc.start})",
+                             file=str(p)) from exc
+        return cls.from_json(text, file=str(p))
+
+
+def _other_kind(raw: bytes) -> str:
+    """What a file that is not model JSON looks like ("" when it may be JSON)."""
+    head = raw[:4096].lstrip(b"\xef\xbb\xbf \t\r\n")
+    if not head:
+        return "an empty file"
+    if head.startswith(b"SQLite format 3\x00"):
+        return "an SQLite file (a .vlab project?)"
+    if head.startswith((b"\xff\xfe", b"\xfe\xff")) or b'ooTextFile' in head[:200]:
+        return "a Praat TextGrid"
+    if b"\x00" in head:
+        return "a binary file"
+    return ""
 
 
 def _floats(a) -> list[float]:

@@ -96,6 +96,21 @@ def make_corpus(folder: Path, n: int = 3) -> Path:
     return folder
 
 
+def write_media(folder: Path, uid: str, video_ext: str = ".mp4", seconds: float = 2.0,
+                fps: float = 25.0, audio: bool = True) -> None:
+    """A small real video (grey frames) and a 16 kHz wav of `seconds`: import probes media."""
+    import cv2
+    import soundfile as sf
+    fourcc = "mp4v" if video_ext == ".mp4" else "MJPG"
+    w = cv2.VideoWriter(str(folder / f"{uid}{video_ext}"), cv2.VideoWriter_fourcc(*fourcc), fps,
+                        (64, 48))
+    for _ in range(int(seconds * fps)):
+        w.write(np.full((48, 64, 3), 90, np.uint8))
+    w.release()
+    if audio:
+        sf.write(str(folder / f"{uid}.wav"), np.full(int(seconds * 16000), 0.05), 16000)
+
+
 def first_id(folder: Path) -> str:
     return sorted(p.name[:-len(".TextGrid")] for p in Path(folder).glob("*.TextGrid"))[0]
 

@@ -6,7 +6,7 @@ import shutil
 
 import numpy as np
 import pytest
-from synth_corpus import FEATURE_HEADER, first_id, make_corpus
+from synth_corpus import FEATURE_HEADER, first_id, make_corpus, write_media
 
 from core.errors import BadInput
 from core.importers import read_corpus
@@ -50,8 +50,8 @@ def test_small_corpus_values(tmp_path):
 def test_vtl_utterance_exact_values(tmp_path, vtl_dir):
     folder = make_corpus(tmp_path / "c", 1)
     shutil.copyfile(vtl_dir / "corpus.json", folder / "corpus.json")
-    (folder / "A_s1_0000.mp4").write_bytes(b"not decoded on import")
-    (folder / "A_s1_0000.wav").write_bytes(b"RIFF")
+    shutil.copyfile(vtl_dir / "A_s1_0000.mp4", folder / "A_s1_0000.mp4")   # media are probed
+    shutil.copyfile(vtl_dir / "A_s1_0000.wav", folder / "A_s1_0000.wav")   # (header, 1st frame)
     u = read_corpus(folder).utterances[0]
     r = u.recording
     assert (r.id, r.video, r.audio, r.n_frames, r.fps) == ("A_s1_0000", "A_s1_0000.mp4",
@@ -91,14 +91,18 @@ def test_textgrid_without_data_and_files_without_textgrid(tmp_path):
     assert read.problems == ["orphan: no orphan.TextGrid; its files were skipped"]
 
 
-def test_video_only_utterance_is_recorded_not_decoded(tmp_path):
+def test_video_only_utterance_is_recorded_with_the_container_frame_count(tmp_path):
     folder = make_corpus(tmp_path / "c", 1)
     uid = first_id(folder)
     for suf in (".features.csv", ".markers.csv"):
         (folder / f"{uid}{suf}").unlink()
-    (folder / f"{uid}.avi").write_bytes(b"\x00" * 64)         # not a real video: never opened
+    write_media(folder, uid, ".avi", seconds=1.2, audio=False)   # only the first frame is decoded
     u = read_corpus(folder).utterances[0]
     assert u.recording.video == f"{uid}.avi" and u.features is None and u.markers is None
+    assert (u.recording.n_frames, u.recording.fps, u.recording.frame_size) == (30, 25.0, (64, 48))
+    (folder / f"{uid}.avi").write_bytes(b"\x00" * 64)           # not a video: said at import
+    with pytest.raises(BadInput, match=f"{uid}.avi: cannot open as a video"):
+        read_corpus(folder)
 
 
 def test_track_shorter_than_textgrid_names_both_end_times(tmp_path):

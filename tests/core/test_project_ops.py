@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from synth_corpus import first_id, make_corpus, rows_hash
+from synth_corpus import first_id, make_corpus, rows_hash, write_media
 
 from core.errors import BadInput
 from core.model import CHANNELS, N_POINTS
@@ -56,8 +56,7 @@ def test_import_build_and_info_small(tmp_path):
 def test_media_paths_are_relative_to_the_project(tmp_path):
     folder = make_corpus(tmp_path / "corpus", 1)
     uid = first_id(folder)
-    (folder / f"{uid}.mp4").write_bytes(b"x")
-    (folder / f"{uid}.wav").write_bytes(b"x")
+    write_media(folder, uid, ".mp4")             # import probes the media: they must be real
     (tmp_path / "proj").mkdir()
     with Project.create(tmp_path / "proj" / "p.vlab") as proj:
         import_corpus(proj, folder)

@@ -217,5 +217,5 @@ def test_model_error_for_non_json_and_unreadable(tmp_path):
     with pytest.raises(ModelError) as ei:
         Model.load(p)
     assert str(p) in str(ei.value)
-    with pytest.raises(ModelError, match="cannot read"):
+    with pytest.raises(ModelError, match="model file not found"):
         Model.load(tmp_path / "missing.json")
