@@ -364,7 +364,8 @@ class MainWindow(QMainWindow):
 
         def confirm(preview) -> None:
             if not self.ctx.prompts.confirm_import(self, folder, preview):
-                self.ctx.status("import cancelled; the project is unchanged")
+                QTimer.singleShot(0, self, lambda: self.ctx.status(  # after "Reading …: finished"
+                    "import cancelled; the project is unchanged"))
                 return
             project = self.ctx.project
             there = {r.id for r in project.recordings()} if project is not None else set()
@@ -375,7 +376,8 @@ class MainWindow(QMainWindow):
                     f"({', '.join(clash[:6])}{' …' if len(clash) > 6 else ''}).\n\nReplace "
                     "them? Their markers, corrections, alignments and features in the project "
                     "are replaced by the folder's (Undo does not bring them back)."):
-                self.ctx.status("import cancelled; the project is unchanged")
+                QTimer.singleShot(0, self, lambda: self.ctx.status(  # after "Reading …: finished"
+                    "import cancelled; the project is unchanged"))
                 return
             from core.project_ops import import_corpus
             self.run_on_project(f"Importing {Path(folder).name}",

@@ -214,7 +214,8 @@ def _pick_tier(grid: Grid, name: str, path: str) -> Tier:
     if not found:
         close = [n for n in grid.tier_names if n.lower().rstrip("s") == name.lower().rstrip("s")]
         raise BadInput(f"no tier named {name!r}; the tiers are {names}", file=path,
-                       hint=f"choose the phone tier with phone_tier={close[0]!r}" if close
+                       hint=f"the phone tier may be {close[0]!r}: choose it by name (--tier "
+                            f"{close[0]} on the command line)" if close
                        else "choose the phone tier by name")
     if len(found) > 1:
         raise BadInput(f"{len(found)} tiers are named {name!r}, so the phone tier is ambiguous",
@@ -365,8 +366,11 @@ def validate_textgrid(path, phone_tier: str = "phones", alphabet: str = "xsampa"
     out = _structure(tier.entries, grid.xmin, grid.xmax, file, tier.name)
     phones, issues = convert_intervals_report(tier.entries, alpha, inventory)
     name = ALPHABET_NAMES[alpha]
-    for i in issues:
+    looks_ipa = alpha != "ipa" and any(ord(c) > 127 for i in issues for c in i.label)
+    for n, i in enumerate(issues):
         hint = f" ({i.hint})" if i.hint else ""
+        if looks_ipa and n == 0:
+            hint += " (the labels look like IPA: choose the alphabet ipa, --alphabet ipa)"
         out.append(Problem(file, tier.name, i.start, "unknown_label",
                            f"unknown {name} phone label {i.label!r} at {i.start:.3f}-{i.end:.3f} s{hint}"))
     out += _timing(phones, file, tier.name, track_end, min_duration, max_duration, end_tolerance)

@@ -1,10 +1,12 @@
 """An LRU cache of decoded video frames with read-ahead and background prefill (no Qt).
 
-Seeking in a compressed video is slow (tens of ms: the decoder goes back to a key frame),
-decoding forward is fast (1–4 ms a 720p frame). So after a recording opens, a background thread
-decodes forward from the current frame into the cache (up to `max_bytes`), using its own reader
-so the GUI thread never waits for it; sequential play reads a few frames ahead. A seek that
-misses the cache decodes on the caller's reader.
+Seeking in a compressed video costs more than decoding forward (OpenCV decodes from a key
+frame at least 16 frames back; see core/tracking/video.py), decoding forward is fast (1–4 ms a
+720p frame). So after a recording opens, a background thread decodes forward from the current
+frame into the cache (up to `max_bytes`), using its own reader so the GUI thread never waits for
+it; sequential play reads a few frames ahead. A seek that misses the cache decodes on the
+caller's reader; stepping back from there has the background reader decode the frames before
+it in one forward pass (given a background reader), so the next steps back are cache hits.
 
 Readers are anything with `.n_frames` and `.frame(i) -> np.ndarray`; each is used under its own
 lock only, so a reader that is not thread-safe (cv2.VideoCapture) is fine.
@@ -32,10 +34,11 @@ class FrameCache:
     """
 
     def __init__(self, reader: FrameSource, max_bytes: int = 320 * 2**20, read_ahead: int = 8,
-                 background_reader: FrameSource | None = None):
+                 background_reader: FrameSource | None = None, read_back: int | None = None):
         self.reader = reader
         self.max_bytes = int(max_bytes)
         self.read_ahead = int(read_ahead)
+        self.read_back = self.read_ahead if read_back is None else int(read_back)
         self._bg = background_reader
         self._frames: OrderedDict[int, np.ndarray] = OrderedDict()
         self._bytes = 0
@@ -77,7 +80,11 @@ class FrameCache:
             return True
 
     def get(self, i: int) -> np.ndarray:
-        """Frame i (BGR); decoded now unless cached. Sequential access schedules read-ahead."""
+        """Frame i (BGR); decoded now unless cached.
+
+        Stepping forward schedules read-ahead; stepping back (i after i + 1) has the background
+        reader decode the `read_back` frames before i, in one forward pass.
+        """
         i = int(i)
         img = self._lookup(i)
         if img is None:
@@ -89,8 +96,13 @@ class FrameCache:
                     self._store(i, img)
         else:
             self.hits += 1
+        n = self.n_frames
         if self.read_ahead > 0 and i == self._last + 1:
-            self._schedule(range(i + 1, min(i + 1 + self.read_ahead, self.n_frames)))
+            self._schedule(range(i + 1, min(i + 1 + self.read_ahead, n)))
+        elif self.read_back > 0 and i == self._last - 1 and self._bg is not None:
+            # one seek, then decoding forward, beats a seek per frame (only with a reader of
+            # its own: on the shared one it would hold up the next get())
+            self._schedule(range(max(i - self.read_back, 0), i))
         self._last = i
         return img
 

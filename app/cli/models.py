@@ -186,8 +186,8 @@ def _floats(text: str, what: str) -> tuple[float, ...]:
 # commands
 
 def cmd_train(args) -> int:
-    from core.trees import TreeParams, TreeWarning, train
     from core.fileio import check_output_file
+    from core.trees import TreeParams, TreeWarning, train
     from core.visemes import build_database
     check_output_file(args.output)
     utts = _pick(_load(args.corpus_dir, args.project, args.quiet), args.ids)
@@ -217,8 +217,7 @@ def cmd_train(args) -> int:
 
 def cmd_synth(args) -> int:
     from core.evaluation import synthesise_any
-    from core.fileio import atomic_write_text
-    from core.fileio import check_output_file
+    from core.fileio import atomic_write_text, check_output_file
     from core.phonetics import Inventory
     from core.synthesis import MAX_RATE
     if not 0 < args.rate <= MAX_RATE:

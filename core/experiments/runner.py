@@ -195,8 +195,13 @@ def evaluate_thresholds(model, utterances: Sequence[Utterance], thresholds: Sequ
             continue
         tri = [tp.labels for tp in make_triphones(u.alignment.phones)]
         allp = view.predict_all(tri)
+        sc = None
         for k, lst in enumerate(scored):
-            lst.append((uid, score_utterance(_Cached(view.channels, allp[k]), u, beta, step)))
+            # a higher threshold often prunes nothing on this utterance's path: same predictions,
+            # same scores (the scoring is a pure function of them)
+            if sc is None or not np.array_equal(allp[k], allp[k - 1]):
+                sc = score_utterance(_Cached(view.channels, allp[k]), u, beta, step)
+            lst.append((uid, sc))
     return [collect(view.channels, sc, beta, step, label) for sc in scored]
 
 
@@ -213,6 +218,18 @@ def view_leaves(view: ThresholdView, k: int) -> float:
                 stack += [int(yes[i]), int(no[i])]
         counts.append(n)
     return float(np.mean(counts))
+
+
+TASK_WEIGHT = {"ss-cart": 1.3, "km-cart": 1.0, "md-cart": 1.0, "dtr": 0.15, "static": 0.02}
+"""Relative training cost of the algorithms at the same size and occupancy (measured)."""
+
+
+def task_cost(task: Task) -> float:
+    """A rough relative cost of a task, for scheduling only: trees of small occupancy have many
+    more nodes, and every threshold of a sweep is scored."""
+    occ = max(1, int(task.settings.min_occupancy))
+    grow = TASK_WEIGHT.get(task.algorithm, 1.0) * len(task.train) * (0.25 + 1.0 / occ ** 0.6)
+    return grow + 0.05 * len(task.evaluate) * max(1, len(task.improvements))
 
 
 def _run_chunk(data: ExperimentData, tasks: list[Task]) -> tuple[int, list[TaskResult]]:
@@ -232,11 +249,18 @@ def run_tasks(data: ExperimentData, tasks: Sequence[Task], jobs: int = 1,
             results.extend(run_task(data, t))
     else:
         from joblib import Parallel, delayed
-        # costly tasks (many training utterances, small occupancy) first, dealt round-robin into
-        # chunks so both workers stay busy; chunks keep the data transfer per call low
-        order = sorted(tasks, key=lambda t: (-len(t.train), t.settings.min_occupancy, t.key))
+        # longest tasks first, packed greedily into chunks of about equal cost that are handed
+        # out longest first, so both workers stay busy to the end; chunks keep the data
+        # transfer per call low
+        order = sorted(tasks, key=lambda t: (-task_cost(t), t.key))
         n_chunks = min(total, max(jobs * 24, 1))     # a few seconds each: prompt progress/Ctrl-C
-        chunks = [order[i::n_chunks] for i in range(n_chunks)]
+        chunks: list[list[Task]] = [[] for _ in range(n_chunks)]
+        load = [0.0] * n_chunks
+        for t in order:
+            i = min(range(n_chunks), key=lambda c: (load[c], c))
+            chunks[i].append(t)
+            load[i] += task_cost(t)
+        chunks = [c for _, c in sorted(zip(load, chunks), key=lambda lc: -lc[0]) if c]
         done = 0
         job.step(0, total, label)
         with Parallel(n_jobs=jobs, return_as="generator_unordered") as par:

@@ -68,6 +68,7 @@ class VideoReader:
         self._quiet = False         # raw-luma captures: keep OpenCV's format warning quiet
         self._keys: np.ndarray | None = None      # key frame (packet) indices, once scanned
         self._key_gap = 0                         # largest distance between key frames seen
+        self._key_scanned = 0                     # packets the key frame scan looked at
         if not self.path.exists():
             raise BadInput("video file not found", file=str(self.path))
         if self.path.is_dir():
@@ -144,7 +145,14 @@ class VideoReader:
     @property
     def intra_only(self) -> bool:
         """Whether every frame is a key frame (from a scan of the packets; MJPG, for one)."""
-        return self.jpeg or bool(len(self._key_frames()) and self._key_gap <= 1)
+        self._key_frames()
+        return self.jpeg or self._key_gap == 1
+
+    @property
+    def key_gap(self) -> int:
+        """Largest distance between key frames among the scanned packets (1: intra-only)."""
+        self._key_frames()
+        return 1 if self.jpeg else self._key_gap
 
     def frame(self, i: int) -> np.ndarray:
         """Frame `i` (BGR uint8, read-only: copy before drawing on it)."""
@@ -309,9 +317,14 @@ class VideoReader:
                 keys = []
             finally:
                 cap.release()
-            self._keys = np.array(keys or [0], dtype=np.int64)
-            gaps = np.diff(np.append(self._keys, k if keys else 1))
-            self._key_gap = int(gaps.max()) if len(gaps) else 1
+            if keys:
+                self._keys = np.array(keys, dtype=np.int64)
+                self._key_gap = int(np.diff(np.append(self._keys, k)).max())
+                self._key_scanned = k
+            else:                            # no packet flags to go by: assume long groups
+                self._keys = np.zeros(1, dtype=np.int64)
+                self._key_gap = 250
+                self._key_scanned = 0
         return self._keys
 
     def _seek_cost(self, i: int) -> int:
@@ -320,7 +333,7 @@ class VideoReader:
             return 1
         keys = self._key_frames()
         start = max(i - _PREROLL, 0)
-        if start <= keys[-1] + self._key_gap:
+        if start < self._key_scanned:
             key = int(keys[np.searchsorted(keys, start, side="right") - 1])
         else:                                # beyond the scan: assume the worst gap seen
             key = start - self._key_gap + 1
@@ -395,7 +408,8 @@ class VideoReader:
         if i == self._cur:
             return True
         ahead = i - self._cur
-        if ahead > 0 and (ahead <= _PACKET_SKIP if self.jpeg else ahead < self._seek_cost(i)):
+        if ahead > 0 and (ahead <= _PACKET_SKIP if self.jpeg else
+                          ahead <= _PREROLL + 1 or ahead < self._seek_cost(i)):
             return self._grab_forward(i)         # decoding on is cheaper than a seek
         period_ms = 1000.0 / self.fps
         for back in _SEEK_BACKOFF:

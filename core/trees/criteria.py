@@ -147,6 +147,42 @@ def delta_d_node(node: NodeData, M: np.ndarray) -> np.ndarray:
     return _delta_d(node.centred, node.deviation, node.colsum, node.transposed, M)
 
 
+def delta_d_many(nodes: list[NodeData], Ms: list[np.ndarray]) -> list[np.ndarray]:
+    """delta_d_node for many (node, M) pairs at once, bit-identical to one call per pair.
+
+    Each node keeps its own mask product (the one BLAS call whose summation order is the
+    library's); every other step is elementwise, or the same per-block reduction, on stacks.
+    """
+    if not nodes:
+        return []
+    d = nodes[0].X.shape[1]
+    qs = np.array([M.shape[1] for M in Ms])
+    ns = np.array([nd.n for nd in nodes])
+    sy = np.concatenate([M.astype(np.float64).T @ nd.centred for nd, M in zip(nodes, Ms)])
+    ny = np.concatenate([M.sum(axis=0) for M in Ms]).astype(np.float64)
+    owner = np.repeat(np.arange(len(nodes)), qs)
+    n_rep = ns[owner]
+    colsum = np.stack([nd.colsum for nd in nodes])
+    sn = colsum[owner] - sy
+    mu_y = sy / ny[:, None]
+    mu_n = sn / (n_rep - ny)[:, None]
+    total = np.empty(len(owner))
+    starts = np.concatenate([[0], np.cumsum(qs)[:-1]])
+    for n in np.unique(ns):
+        mine = np.flatnonzero(ns == n)
+        reps = np.concatenate([np.arange(starts[b], starts[b] + qs[b]) for b in mine])
+        Xt = np.stack([nodes[b].transposed[0] for b in mine])           # (B_n, d, n)
+        Mt = np.concatenate([np.ascontiguousarray(Ms[b].T) for b in mine])  # (R_n, n)
+        local = np.repeat(np.arange(len(mine)), qs[mine])
+        mu = np.where(Mt[:, None, :], mu_y[reps][:, :, None], mu_n[reps][:, :, None])
+        np.subtract(Xt[local], mu, out=mu)
+        np.abs(mu, out=mu)
+        total[reps] = mu.sum(axis=(1, 2))
+    parent = np.array([nd.deviation for nd in nodes])
+    dd = parent[owner] - total / (n_rep * d)
+    return np.split(dd, starts[1:])
+
+
 def _kmeans2_centred(Xc: np.ndarray) -> np.ndarray:
     n = Xc.shape[0]
     labels = np.zeros(n, dtype=bool)
@@ -275,6 +311,42 @@ class GaussianStats:
         return ll[1:q + 1] + ll[q + 1:] - ll[0], abs(float(ll[0]))
 
 
+    def gain_many(self, idxs: list[np.ndarray], Ms: list[np.ndarray]
+                  ) -> tuple[list[np.ndarray], np.ndarray]:
+        """gain() of many (members, M) pairs at once, bit-identical to one call per pair."""
+        d = self.d
+        B = len(idxs)
+        qs = np.array([M.shape[1] for M in Ms])
+        ns = np.array([len(i) for i in idxs], dtype=np.float64)
+        p1, p2, y1, y2, nys = [], [], [], [], []
+        for idx, M in zip(idxs, Ms):
+            X = self.X[idx]
+            O = self.outer[idx]
+            Mf = M.astype(np.float64)
+            p1.append(X.sum(axis=0))
+            p2.append(O.sum(axis=0))
+            y1.append(Mf.T @ X)
+            y2.append(Mf.T @ O)
+            nys.append(Mf.sum(axis=0))
+        owner = np.repeat(np.arange(B), qs)
+        ny = np.concatenate(nys)
+        # rows: the B parents, then every yes child, then every no child
+        count = np.concatenate([ns, ny, ns[owner] - ny])
+        P1, P2 = np.stack(p1), np.stack(p2)
+        Y1, Y2 = np.concatenate(y1), np.concatenate(y2)
+        s1 = np.concatenate([P1, Y1, P1[owner] - Y1])
+        s2u = np.concatenate([P2, Y2, P2[owner] - Y2])
+        cnt = count[:, None]
+        mu = s1 / cnt
+        cu = s2u / cnt - mu[:, self.iu[0]] * mu[:, self.iu[1]]
+        cu[:, self.diag] += self.eps
+        cov = cu[:, self.full].reshape(len(count), d, d)
+        ll = gaussian_loglik(count, _logdet(cov, self.floor), d)
+        Q = len(ny)
+        g = ll[B:B + Q] + ll[B + Q:] - ll[:B][owner]
+        return np.split(g, np.cumsum(qs)[:-1]), np.abs(ll[:B])
+
+
 def loglik_gain(X: np.ndarray, M: np.ndarray, eps: float, floor: float | None = None
                 ) -> np.ndarray:
     """Log-likelihood gain of every column of M on the set X alone (its own root)."""
@@ -294,6 +366,10 @@ class Criterion:
         """Scores of the columns of M for the node (its members' data and statistics)."""
         raise NotImplementedError
 
+    def score_many(self, nodes: list[NodeData], Ms: list[np.ndarray]) -> list[Scores]:
+        """score() of many nodes at once (identical numbers)."""
+        return [self.score(nd, M) for nd, M in zip(nodes, Ms)]
+
 
 class MDCriterion(Criterion):
     """MD-CART: the deviation improvement ΔD itself."""
@@ -302,6 +378,9 @@ class MDCriterion(Criterion):
 
     def score(self, node, M):
         return Scores(delta_d_node(node, M), node.deviation)
+
+    def score_many(self, nodes, Ms):
+        return [Scores(v, nd.deviation) for nd, v in zip(nodes, delta_d_many(nodes, Ms))]
 
 
 class KMCriterion(Criterion):
@@ -314,6 +393,28 @@ class KMCriterion(Criterion):
         Mf = M.astype(np.float64)
         y = labels.astype(np.float64)
         return Scores(_information_gain(y.sum(), y @ Mf, Mf.sum(axis=0), node.n), 1.0)
+
+    def score_many(self, nodes, Ms):
+        B = len(nodes)
+        qs = np.array([M.shape[1] for M in Ms])
+        owner = np.repeat(np.arange(B), qs)
+        ys, kys, nys = [], [], []
+        for nd, M in zip(nodes, Ms):
+            labels = _kmeans2_centred(nd.centred)
+            ys.append(int(labels.sum()))
+            kys.append(np.count_nonzero(M & labels[:, None], axis=0))
+            nys.append(M.sum(axis=0))
+        # class and question counts are small integers: exact in any order of summation
+        y_sum = np.array(ys, dtype=np.float64)
+        ky = np.concatenate(kys).astype(np.float64)
+        ny = np.concatenate(nys).astype(np.float64)
+        n = np.array([nd.n for nd in nodes], dtype=np.float64)
+        n_rep = n[owner]
+        Q = len(ny)
+        h = _entropy2(np.concatenate([y_sum, ky, y_sum[owner] - ky]),
+                      np.concatenate([n, ny, n_rep - ny]))
+        ig = h[:B][owner] - (ny / n_rep) * h[B:B + Q] - ((n_rep - ny) / n_rep) * h[B + Q:]
+        return [Scores(v, 1.0) for v in np.split(ig, np.cumsum(qs)[:-1])]
 
 
 class SSCriterion(Criterion):
@@ -328,6 +429,10 @@ class SSCriterion(Criterion):
     def score(self, node, M):
         gain, scale = self.stats.gain(node.idx, M)
         return Scores(gain, max(scale, 1.0))
+
+    def score_many(self, nodes, Ms):
+        gains, scales = self.stats.gain_many([nd.idx for nd in nodes], Ms)
+        return [Scores(g, max(float(s), 1.0)) for g, s in zip(gains, scales)]
 
 
 CRITERIA: dict[str, type[Criterion]] = {"md-cart": MDCriterion, "km-cart": KMCriterion,

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BadInput
-from .criteria import CRITERIA, Criterion, MDCriterion, NodeData, deviation, delta_d_node
+from .criteria import (CRITERIA, Criterion, MDCriterion, NodeData, delta_d_many, delta_d_node,
+                       deviation)
 
 TIE_RTOL = 1e-9
 """Relative tolerance under which two scores count as tied (METHOD §4, settled points)."""
@@ -22,6 +23,8 @@ TIE_ATOL_SCALE = 1e-12
 
 
 ALGORITHMS: tuple[str, ...] = ("md-cart", "km-cart", "ss-cart")
+BATCH_MAX_N = 64
+"""Nodes with at most this many members are scored together with the rest of their wave."""
 
 
 @dataclass(frozen=True)
@@ -159,61 +162,113 @@ def grow(P: np.ndarray, A: np.ndarray, algorithm: str, params: TreeParams,
 
     queue.append((new_node(np.arange(n_all)), tuple(forced)))
     while queue:
-        nid, pending = queue.popleft()
-        node = nodes[nid]
-        nd = data.pop(nid)
-        idx = node.members
-        n = len(idx)
-        split = None
-        if n >= 2 * m and n > 1:
-            rows = A[idx]
+        # one breadth-first wave at a time: its small nodes are scored together, and children
+        # are created in queue order, so node ids are those of one-node-at-a-time growth
+        wave = list(queue)
+        queue.clear()
+        splits: list = [None] * len(wave)
+        rows_of: list = [None] * len(wave)
+        batch: list[tuple[int, _Prepared]] = []
+        for w, (nid, pending) in enumerate(wave):
+            nd = data[nid]
+            n = nd.n
+            if not (n >= 2 * m and n > 1):
+                continue
+            rows = A[nd.idx]
+            rows_of[w] = rows
             ny = rows.sum(axis=0)
             for k, col in enumerate(pending):
                 c = int(ny[col])
                 if c >= m and n - c >= m:
                     dd = float(delta_d_node(nd, rows[:, [col]])[0])
-                    split = (col, True, dd, None, pending[k + 1:])
+                    splits[w] = (col, True, dd, None, pending[k + 1:])
                     break
+            if splits[w] is not None:
+                continue
+            prep = _prepare(nd, rows, ny, m)
+            if prep is None:
+                continue
+            if n <= BATCH_MAX_N:
+                batch.append((w, prep))
+            else:
+                splits[w] = _accept(criterion, prep, criterion.score(nd, prep.M), rank, big,
+                                    threshold)
+        if batch:
+            preps = [p for _, p in batch]
+            scored = criterion.score_many([p.node for p in preps], [p.M for p in preps])
+            chosen = [_choose(p, sc, rank, big) for p, sc in zip(preps, scored)]
+            if not isinstance(criterion, MDCriterion):
+                todo = [k for k, c in enumerate(chosen) if c is not None]
+                dds = delta_d_many([preps[k].node for k in todo],
+                                   [preps[k].rows[:, [chosen[k][0]]] for k in todo])
+                for k, v in zip(todo, dds):
+                    chosen[k] = (chosen[k][0], chosen[k][1], float(v[0]))
+            for (w, _), c in zip(batch, chosen):
+                if c is not None and c[2] >= threshold and c[2] > 0.0:
+                    splits[w] = (c[0], False, c[2], c[1], ())
+        for w, (nid, pending) in enumerate(wave):
+            node = nodes[nid]
+            nd = data.pop(nid)
+            split = splits[w]
             if split is None:
-                split = _greedy(criterion, nd, rows, ny, rank, m, threshold, big)
-        if split is None:
-            node.std = nd.std() if n else np.zeros(d)
-            continue
-        col, is_forced, dd, score, rest = split
-        answer = rows[:, col]
-        node.question, node.forced, node.delta_d, node.score = col, is_forced, dd, score
-        node.yes = new_node(idx[answer])
-        node.no = new_node(idx[~answer])
-        queue.append((node.yes, rest))
-        queue.append((node.no, rest))
+                node.std = nd.std() if nd.n else np.zeros(d)
+                continue
+            col, is_forced, dd, score, rest = split
+            idx = node.members
+            answer = rows_of[w][:, col]
+            node.question, node.forced, node.delta_d, node.score = col, is_forced, dd, score
+            node.yes = new_node(idx[answer])
+            node.no = new_node(idx[~answer])
+            queue.append((node.yes, rest))
+            queue.append((node.no, rest))
     return GrownTree(nodes, root_dev, threshold, eps)
 
 
-def _greedy(criterion: Criterion, nd: NodeData, rows: np.ndarray, ny: np.ndarray,
-            rank: np.ndarray, m: int, threshold: float, big: int):
-    """The greedy split of one node, or None when no question qualifies."""
+@dataclass
+class _Prepared:
+    """A node's candidate questions grouped into distinct partitions, ready to be scored."""
+
+    node: NodeData
+    rows: np.ndarray            # (n, Q) answers of the members
+    cand: np.ndarray            # candidate question columns
+    group: np.ndarray           # partition of every candidate
+    M: np.ndarray               # (n, partitions) one representative column each
+
+
+def _prepare(nd: NodeData, rows: np.ndarray, ny: np.ndarray, m: int) -> _Prepared | None:
     n = nd.n
     cand = np.flatnonzero((ny >= m) & (n - ny >= m))
     if len(cand) == 0:
         return None
-    sub = rows[:, cand]
-    reps, group = _canonical_partitions(sub)
-    sc = criterion.score(nd, rows[:, cand[reps]])
-    vals = sc.values                                # one score per partition
-    vals = np.where(np.isfinite(vals), vals, -np.inf)
+    reps, group = _canonical_partitions(rows[:, cand])
+    return _Prepared(nd, rows, cand, group, rows[:, cand[reps]])
+
+
+def _choose(p: _Prepared, sc, rank: np.ndarray, big: int):
+    """(column, score, score) of the best candidate (ties to the priority list), or None.
+
+    The same as choose() over every candidate question, each scored with its partition's score.
+    """
+    vals = np.where(np.isfinite(sc.values), sc.values, -np.inf)
     if not np.isfinite(vals).any():
         return None
-    # choose() over every candidate question, each scored with its partition's score
     best = float(np.max(vals))
     tol = max(TIE_RTOL * abs(best), TIE_ATOL_SCALE * abs(sc.scale))
-    tied = (vals >= best - tol)[group]
-    j = int(np.argmin(np.where(tied, rank[cand], big)))
-    col = int(cand[j])
-    score = float(vals[group[j]])
-    if isinstance(criterion, MDCriterion):
-        dd = score
-    else:
-        dd = float(delta_d_node(nd, rows[:, [col]])[0])
+    tied = (vals >= best - tol)[p.group]
+    j = int(np.argmin(np.where(tied, rank[p.cand], big)))
+    score = float(vals[p.group[j]])
+    return int(p.cand[j]), score, score
+
+
+def _accept(criterion: Criterion, p: _Prepared, sc, rank: np.ndarray, big: int,
+            threshold: float):
+    """The greedy split of one scored node, or None when it improves too little."""
+    c = _choose(p, sc, rank, big)
+    if c is None:
+        return None
+    col, score, dd = c
+    if not isinstance(criterion, MDCriterion):
+        dd = float(delta_d_node(p.node, p.rows[:, [col]])[0])
     if not (dd >= threshold and dd > 0.0):         # a split that improves nothing is no split
         return None
     return col, False, dd, score, ()

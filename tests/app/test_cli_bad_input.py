@@ -8,7 +8,6 @@ must not exist afterwards and files that must be unchanged.
 from __future__ import annotations
 
 import hashlib
-import os
 import shutil
 import signal
 import subprocess
@@ -90,6 +89,22 @@ def zero_length(e):  # interval 2 ends where it starts
     assert (e.tmp / "zero.TextGrid").read_text() != text
 
 
+def ipa_labels(e):
+    _edit_tg(e, 'text = "D"', 'text = "ð"', "ipa.TextGrid")
+
+
+def phone_tier_renamed(e):
+    _edit_tg(e, 'name = "phones"', 'name = "phone"', "tier.TextGrid")
+
+
+def truncated_project(e):
+    (e.tmp / "cut.vlab").write_bytes(e.project.read_bytes()[:3000])
+
+
+def text_project(e):
+    (e.tmp / "notes.vlab").write_text("my notes, not a project\n")
+
+
 def folder_out(e):
     (e.tmp / "out").mkdir()
 
@@ -150,7 +165,7 @@ def empty_model(e):
     (e.tmp / "empty.json").write_text("")
 
 
-# ---- the table ------------------------------------------------------------------------------------
+# ---- the table ----------------------------------------------------------------------------------
 
 MODEL_TG = ["{model}", "{tg}"]
 CASES = [
@@ -212,6 +227,12 @@ CASES = [
     ("track-textgrid-overlap", overlap,
      ["track", "{video}", "-o", "{tmp}/m.csv", "--textgrid", "{tmp}/overlap.TextGrid",
       "--quiet"], 2, ["overlap.TextGrid: tier phones"], ["m.csv"], []),
+    ("validate-ipa-labels", ipa_labels, ["validate", "{tmp}/ipa.TextGrid"], 2,
+     ["ipa.TextGrid: tier phones", "unknown X-SAMPA phone label 'ð'", "--alphabet ipa"], [], []),
+    ("synth-tier-hint", phone_tier_renamed,
+     ["synth", "{model}", "{tmp}/tier.TextGrid", "-o", "{tmp}/o.csv"], 2,
+     ["tier.TextGrid: tier phones: no tier named 'phones'", "(--tier phone on the command"],
+     ["o.csv"], []),
     ("export-audio-missing", None,
      ["export", *MODEL_TG, "-o", "{tmp}/o.py", "--audio", "{tmp}/none.wav", "--quiet"], 2,
      ["none.wav: --audio: audio file not found"], ["o.py"], []),
@@ -257,6 +278,19 @@ CASES = [
     ("import-nan-column-warns", corpus_nan_column,
      ["import", "{corpus}", "--project", "{tmp}/new.vlab", "--quiet"], 0,
      ["warning: ", "demo_0001.features.csv: channel(s) top_y have no values"], [], []),
+    # unusable projects: said so, never touched
+    ("info-truncated-project", truncated_project, ["info", "--project", "{tmp}/cut.vlab"], 2,
+     ["cut.vlab: the project file is corrupt: truncated"], [], ["cut.vlab"]),
+    ("import-into-a-text-file", text_project,
+     ["import", "{corpus}", "--project", "{tmp}/notes.vlab", "--quiet"], 2,
+     ["notes.vlab: the project file is corrupt: it is not an SQLite database"], [],
+     ["notes.vlab"]),
+    ("train-on-truncated-project", truncated_project,
+     ["train", "--project", "{tmp}/cut.vlab", "--algorithm", "md-cart", "-o", "{tmp}/m.json",
+      "--quiet"], 2, ["cut.vlab: the project file is corrupt"], ["m.json"], ["cut.vlab"]),
+    ("import-recordings-already-there", None,
+     ["import", "{corpus}", "--project", "{project}", "--quiet"], 2,
+     ["p.vlab: 3 recording(s) already in the project", "--replace"], [], ["p.vlab"]),
     # a project the user made is never replaced without --force
     ("demo-run-other-project", old_demo_run,
      ["demo-run", "--out", "{tmp}/run", "--headless", "--n", "1", "--quiet"], 2,
@@ -279,17 +313,19 @@ def test_bad_input(case, env, capsys, monkeypatch):
     before = {u: _digest(env.tmp / u) for u in unchanged}
     capsys.readouterr()
     rc = run([env.fill(a) for a in argv])
-    err = capsys.readouterr().err
+    out, err = capsys.readouterr()
     assert rc == code, err
     assert "Traceback" not in err
-    if code == 2:
+    if code == 2 and argv[0] != "validate":      # validate reports every problem on stdout
         lines = [ln for ln in err.splitlines() if ln.startswith("error: ")]
         assert len(lines) == 1, err
     for m in messages:
-        assert m in err, err
+        assert m in out + err, out + err
     for a in absent:
         assert not (env.tmp / a).exists(), a
     assert not list(env.tmp.rglob("*.part")) and not list(env.tmp.rglob(".*.tmp"))
+    if code == 2:                                  # no project sidecar or backup left behind
+        assert not [p for p in env.tmp.rglob("*.vlab*") if not p.name.endswith(".vlab")]
     assert {u: _digest(env.tmp / u) for u in unchanged} == before
 
 
@@ -299,10 +335,11 @@ def test_evaluate_warns_about_a_channel_without_measured_samples(env, capsys):
     ids.write_text("demo_0001\n")
     assert run(["evaluate", str(env.model), str(env.corpus), "--ids", str(ids), "--quiet"]) == 0
     err = capsys.readouterr().err
-    assert "warning: no measured samples, so no scores, for 1 utterance(s): demo_0001 (top_y)" in err
+    assert ("warning: no measured samples, so no scores, for 1 utterance(s): demo_0001 (top_y)"
+            in err)
 
 
-# ---- Ctrl-C: exit 130, nothing half-written, the project unchanged --------------------------------
+# ---- Ctrl-C: exit 130, nothing half-written, the project unchanged ------------------------------
 
 def _interrupt_at(monkeypatch, message_part: str, after: int = 0):
     """Make the `after`-th job step whose message contains `message_part` raise Ctrl-C."""
@@ -378,7 +415,7 @@ def test_real_sigint_during_track_exits_130(env):
     assert not out.exists() and not list(env.tmp.glob(".m.csv*"))
 
 
-# ---- known bad-input bugs in files being edited by others (reported, not fixed here) -------------
+# ---- known bad-input bugs in files being edited by others (reported, not fixed here) ------------
 
 @pytest.mark.xfail(strict=False, reason="core/experiments/protocol.read_ids decodes a binary ids "
                    "file without catching UnicodeDecodeError (traceback, exit 1); that file is "

@@ -71,7 +71,8 @@ def test_new_project_over_an_existing_file_is_refused(make_window, project_path,
     mine.write_text("my own file")
     prompts.new_path = mine
     w.new_project()
-    assert "already exists" in prompts.errors[-1][1] and "overwrite=True" not in prompts.errors[-1][1]
+    text = prompts.errors[-1][1]
+    assert "already exists" in text and "overwrite=True" not in text
     assert mine.read_text() == "my own file"
     assert w.ctx.project is not None and w.ctx.project.path == project_path.resolve()
 
@@ -146,16 +147,27 @@ def test_import_of_recordings_already_there_asks_first(
         assert (status == PointStatus.AUTO).all()                 # replaced by the folder's
     else:
         assert w.ctx.runner.last_outcome.label.startswith("Reading")   # no import job ran
+        qtbot.waitUntil(lambda: "unchanged" in w.statusBar().currentMessage(), timeout=2000)
         assert (status == PointStatus.FLAGGED).all()
         assert _rows(project_path) == before
 
 
+def _private_project(gui_corpus, tmp_path):
+    """A project of a private copy of the corpus (a test may damage its media)."""
+    from core.project_ops import import_corpus
+    folder = tmp_path / "own-corpus"
+    shutil.copytree(gui_corpus, folder)
+    path = tmp_path / "own.vlab"
+    with Project.create(path) as p:
+        import_corpus(p, folder)
+    return path, folder
+
+
 def test_a_corrupt_video_is_reported_on_the_recording_not_a_crash(
-        make_window, project_path, tmp_path, qtbot):
-    with Project.open(project_path) as p:
-        video = p.media_path("demo_0000", "video")
-    video.write_bytes(b"\x00garbage" * 500)                 # the video went bad after import
-    w = make_window(project_path)
+        make_window, gui_corpus, tmp_path, qtbot):
+    path, folder = _private_project(gui_corpus, tmp_path)
+    (folder / "demo_0000.avi").write_bytes(b"\x00garbage" * 500)   # went bad after import
+    w = make_window(path)
     w.set_workspace("tracking")
     w.open_recording("demo_0000")
     qtbot.waitUntil(lambda: bool(w.ctx.session.media_error), timeout=5000)

@@ -83,7 +83,8 @@ def test_bobby_default_tier_is_missing(realdata):
     with pytest.raises(BadInput) as e:
         read_alignment(path)
     assert e.value.message == "no tier named 'phones'; the tiers are 'phone'"
-    assert e.value.hint == "choose the phone tier with phone_tier='phone'"
+    assert e.value.hint == "the phone tier may be 'phone': choose it by name (--tier phone on " \
+                           "the command line)"
 
 
 def test_bobby_words_tiers_listed(realdata):
