@@ -3,14 +3,15 @@
 Builds two long test videos in a temporary folder: 640x480 from the vtl-speaker-a clips (or the
 demo generator when ../shared is absent) and 1280x720 from the demo generator
 (`core.demo.generate_corpus(size=(1280, 720))`), each the concatenation of several utterances.
-For each it times (best of `--repeats`, alternating) a plain `cv2.VideoCapture.read()` loop and
-`core.tracking.track_video`, both with one OpenCV thread and one FFmpeg decoding thread, and
-prints frames, ms/frame, the ratio (target <= 2.0) and the real-time factor (target >= 10x at
-640x480). The main figures are CPU time of this process (other work on a shared machine inflates
-wall time unevenly); wall-clock figures are printed beside them. The tracker asks FFmpeg for
-the luma plane only (it needs no colour), so the time of that decode alone is printed too.
+For each it times, in `--repeats` rounds, a plain `cv2.VideoCapture.read()` loop (BGR frames),
+the tracker's own decode alone (`VideoReader(luma=True)`: FFmpeg's luma plane, no colour
+conversion) and `core.tracking.track_video`, all with one OpenCV thread and one FFmpeg decoding
+thread, and prints frames, ms/frame, both ratios of tracking to decode (target <= 2.0 against
+each) and the real-time factor (target >= 10x at 640x480), medians over the rounds. The main
+figures are CPU time of this process (other work on a shared machine inflates wall time
+unevenly); wall-clock ratios are printed beside them.
 
-    .venv/bin/python benchmarks/bench_tracking.py [--frames 600] [--repeats 3] [--keep DIR]
+    .venv/bin/python benchmarks/bench_tracking.py [--frames 600] [--repeats 5] [--keep DIR]
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import json  # noqa: E402
 import shutil  # noqa: E402
+import statistics  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -103,16 +105,22 @@ def tracking(path: Path) -> tuple[float, float, int, dict]:
 
 
 def bench(path: Path, repeats: int) -> dict:
-    """Best of `repeats` alternating runs; CPU time (this process only) is the main figure,
-    because other work on a shared machine inflates wall time unevenly."""
-    dec, trk, dec_w, trk_w, luma = [], [], [], [], []
+    """Median of `repeats` rounds, each timing BGR decode, luma decode and tracking back to back.
+
+    CPU time (this process only) is the main figure, because other work on a shared machine
+    inflates wall time unevenly; ratios are taken within each round (the three runs of a round
+    see the same machine) and their median is reported.
+    """
+    dec, luma, trk, dec_w, luma_w, trk_w = [], [], [], [], [], []
     n_dec = n_trk = 0
     flags: dict = {}
     for _ in range(repeats):
         c, w, n_dec = decode_only(path)
         dec.append(c)
         dec_w.append(w)
-        luma.append(decode_luma(path)[0])
+        c, w, _ = decode_luma(path)
+        luma.append(c)
+        luma_w.append(w)
         c, w, n_trk, flags = tracking(path)
         trk.append(c)
         trk_w.append(w)
@@ -120,25 +128,30 @@ def bench(path: Path, repeats: int) -> dict:
     fps = cap.get(cv2.CAP_PROP_FPS) or 25.0
     size = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
     cap.release()
-    d, t = min(dec), min(trk)
-    dw, tw = min(dec_w), min(trk_w)
+    med = statistics.median
+    d, lu, t = med(dec), med(luma), med(trk)
     return {"file": str(path), "size": list(size), "frames": n_trk, "fps": fps,
+            "repeats": repeats,
             "decode_ms_per_frame": round(1000 * d / max(n_dec, 1), 3),
+            "decode_luma_ms_per_frame": round(1000 * lu / max(n_dec, 1), 3),
             "track_ms_per_frame": round(1000 * t / max(n_trk, 1), 3),
-            "ratio_track_to_decode": round(t / d, 3),
+            "ratio_track_to_decode": round(med([b / a for a, b in zip(dec, trk)]), 3),
+            "ratio_track_to_luma_decode": round(med([b / a for a, b in zip(luma, trk)]), 3),
             "realtime_factor": round(n_trk / fps / t, 1),
-            "wall_ratio": round(tw / dw, 3), "wall_realtime_factor": round(n_trk / fps / tw, 1),
-            "decode_luma_ms_per_frame": round(1000 * min(luma) / max(n_dec, 1), 3),
-            "ratio_track_to_luma_decode": round(t / min(luma), 3),
-            "decode_cpu_s": [round(x, 3) for x in dec], "track_cpu_s": [round(x, 3) for x in trk],
+            "wall_ratio": round(med([b / a for a, b in zip(dec_w, trk_w)]), 3),
+            "wall_ratio_luma": round(med([b / a for a, b in zip(luma_w, trk_w)]), 3),
+            "wall_realtime_factor": round(n_trk / fps / med(trk_w), 1),
+            "decode_cpu_s": [round(x, 3) for x in dec], "decode_luma_cpu_s": [round(x, 3) for x in luma],
+            "track_cpu_s": [round(x, 3) for x in trk],
             "decode_wall_s": [round(x, 3) for x in dec_w],
+            "decode_luma_wall_s": [round(x, 3) for x in luma_w],
             "track_wall_s": [round(x, 3) for x in trk_w], "flags_by_reason": flags}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=600, help="frames per test video")
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--keep", type=Path, default=None, help="folder to keep the test videos in")
     ap.add_argument("--json", type=Path, default=None)
     a = ap.parse_args(argv)
@@ -161,23 +174,25 @@ def main(argv: list[str] | None = None) -> int:
         r = bench(out, a.repeats)
         r["label"], r["source"] = label, src
         results.append(r)
-    print("CPU time of this process, one thread, best of "
-          f"{a.repeats} (wall-clock figures in brackets)")
-    print(f"{'video':<10}{'source':<22}{'frames':>7}{'decode ms/f':>13}{'track ms/f':>12}"
-          f"{'ratio':>8}{'x realtime':>12}{'[wall ratio':>13}{' x realtime]':>13}"
-          f"{'luma-decode ms/f':>18}{'ratio to it':>13}")
+    print(f"CPU time of this process, one thread, median of {a.repeats} rounds; ratios are "
+          "tracking / decode within a round (wall-clock ratios in brackets)")
+    print(f"{'video':<10}{'source':<22}{'frames':>7}{'decode ms/f':>13}{'luma ms/f':>11}"
+          f"{'track ms/f':>12}{'ratio':>8}{'ratio luma':>12}{'x realtime':>12}"
+          f"{'[wall ratio':>13}{'luma]':>7}")
     for r in results:
         print(f"{r['label']:<10}{r['source']:<22}{r['frames']:>7}{r['decode_ms_per_frame']:>13.3f}"
-              f"{r['track_ms_per_frame']:>12.3f}{r['ratio_track_to_decode']:>8.2f}"
-              f"{r['realtime_factor']:>12.1f}{r['wall_ratio']:>13.2f}"
-              f"{r['wall_realtime_factor']:>13.1f}{r['decode_luma_ms_per_frame']:>18.3f}"
-              f"{r['ratio_track_to_luma_decode']:>13.2f}")
-    print("decode = a plain cv2 read() loop (BGR frames); the tracker decodes the luma plane only "
-          "(no colour conversion), shown as luma-decode")
-    ok_ratio = all(r["ratio_track_to_decode"] <= 2.0 for r in results)
+              f"{r['decode_luma_ms_per_frame']:>11.3f}{r['track_ms_per_frame']:>12.3f}"
+              f"{r['ratio_track_to_decode']:>8.2f}{r['ratio_track_to_luma_decode']:>12.2f}"
+              f"{r['realtime_factor']:>12.1f}{r['wall_ratio']:>13.2f}{r['wall_ratio_luma']:>7.2f}")
+    print("decode = a plain cv2 read() loop (BGR frames); luma = the decode the tracker itself "
+          "uses (VideoReader, luma plane only, no colour conversion); track = track_video, "
+          "decode included")
+    ok_ratio = all(r["ratio_track_to_decode"] <= 2.0 and r["ratio_track_to_luma_decode"] <= 2.0
+                   for r in results)
     ok_rt = results[0]["realtime_factor"] >= 10.0
-    print(f"targets: ratio <= 2.0 {'OK' if ok_ratio else 'MISSED'}; "
-          f">= 10x real time at 640x480 on one core {'OK' if ok_rt else 'MISSED'}")
+    print(f"targets: ratio <= 2.0 against both decodes at both sizes "
+          f"{'OK' if ok_ratio else 'MISSED'}; >= 10x real time at 640x480 on one core "
+          f"{'OK' if ok_rt else 'MISSED'}")
     if a.json:
         a.json.write_text(json.dumps(results, indent=1))
     if a.keep is None:

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..fileio import atomic_write_text
+from ..fileio import atomic_write_text, ensure_folder
 from ..plots import PALETTE, PlotData, Series, render_png
 
 if TYPE_CHECKING:
@@ -96,8 +96,7 @@ def read_sidecar(out_dir: Path, kind: str) -> dict | None:
 
 def write_output(out_dir: Path, out: "ExperimentOutput") -> list[Path]:
     """Write `<kind>.csv`, `<kind>.json` and the plot or table of one experiment."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = ensure_folder(out_dir, "experiment output folder")
     files = []
     csv_path = out_dir / f"{out.kind}.csv"
     atomic_write_text(csv_path, rows_to_csv(out.rows, header_lines(out.meta)))

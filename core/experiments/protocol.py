@@ -116,6 +116,9 @@ def read_ids(path: str | Path, known: Iterable[str] | None = None) -> list[str]:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise BadInput(f"cannot read the id list: {exc.strerror or exc}", file=str(path)) from exc
+    except UnicodeDecodeError as exc:
+        raise BadInput("the id list is not UTF-8 text (a binary file?)", file=str(path),
+                       where=f"byte {exc.start}", hint="one utterance id per line") from exc
     known_set = set(known) if known is not None else None
     out: list[str] = []
     for ln, line in enumerate(text.splitlines(), 1):

@@ -228,8 +228,8 @@ def task_cost(task: Task) -> float:
     """A rough relative cost of a task, for scheduling only: trees of small occupancy have many
     more nodes, and every threshold of a sweep is scored."""
     occ = max(1, int(task.settings.min_occupancy))
-    grow = TASK_WEIGHT.get(task.algorithm, 1.0) * len(task.train) * (0.25 + 1.0 / occ ** 0.6)
-    return grow + 0.05 * len(task.evaluate) * max(1, len(task.improvements))
+    grow = TASK_WEIGHT.get(task.algorithm, 1.0) * len(task.train) * (0.1 + 1.0 / occ ** 0.7)
+    return grow + 0.15 * len(task.evaluate) * max(1, len(task.improvements))
 
 
 def _run_chunk(data: ExperimentData, tasks: list[Task]) -> tuple[int, list[TaskResult]]:

@@ -232,7 +232,7 @@ class _Grid:
     The patch around a point is (2 win + 5)^2: its outer one-pixel ring gives the surround, the
     inner (2 win + 1)^2 window the weights. `moments` maps window weights to
     [sum, sum x, sum y] over the round window and the same over a disc one pixel smaller.
-    `both` is the ring's offsets then the window's, as one (1, K) row (one gather for both).
+    `both` is the ring's offsets then the window's (one gather for both).
     """
 
     R: int
@@ -240,7 +240,8 @@ class _Grid:
     core: np.ndarray        # flat offsets of the inner window
     moments: np.ndarray     # (W*W, 6) float32
     disc: np.ndarray        # (W*W,) bool inside the round window
-    both: np.ndarray        # (1, len(ring) + len(core)) ring then core offsets
+    both: np.ndarray        # (len(ring) + len(core),) ring then core offsets
+    disc_f: np.ndarray      # (W*W,) float32 1.0 inside the round window
 
 
 @dataclass(frozen=True)
@@ -286,7 +287,8 @@ def _grid(win: int, width: int) -> _Grid:
         ring = (t.ring_yx[0] * width + t.ring_yx[1]).astype(np.intp)
         core = (t.core_yx[0] * width + t.core_yx[1]).astype(np.intp)
         g = _GRIDS[(win, width)] = _Grid(t.R, ring, core, t.moments, t.disc,
-                                         np.concatenate([ring, core])[None, :])
+                                         np.concatenate([ring, core]),
+                                         t.disc.astype(np.float32))
     return g
 
 
@@ -369,17 +371,20 @@ _hypot = math.hypot
 
 
 def measure_lists(gray: np.ndarray, xs: list[float], ys: list[float], win: int,
-                  iters: int = 1, settle: float = 0.5
+                  iters: int = 1, settle: float = 0.5, box: Box | None = None
                   ) -> tuple[list[float], list[float], list[float], list[bool], list[float],
                              list[float]]:
     """measure() on plain lists of floats, returning lists: the tracker's per-frame kernel.
 
     One gather of each point's patch (ring and window together) and a handful of numpy calls
     per pass; the per-point bookkeeping is plain Python, which beats numpy on six points.
+    With `box` (x0, y0, x1, y1 inside `gray`), windows are kept inside that box as if `gray`
+    were cropped to it (same results, in `gray`'s coordinates, without the copy).
     """
     n = len(xs)
     gh, gw = gray.shape
-    if n == 0 or gw < 2 * win + 5 or gh < 2 * win + 5:
+    bx0, by0, bx1, by1 = box if box is not None else (0, 0, gw, gh)
+    if n == 0 or bx1 - bx0 < 2 * win + 5 or by1 - by0 < 2 * win + 5:
         return list(xs), list(ys), [0.0] * n, [False] * n, [0.0] * n, [0.0] * n
     if not gray.flags.c_contiguous:
         gray = np.ascontiguousarray(gray)
@@ -390,15 +395,20 @@ def measure_lists(gray: np.ndarray, xs: list[float], ys: list[float], win: int,
     offs = g.both
     moments = g.moments
     flat = gray.reshape(-1)
-    hx, hy = gw - R - 1, gh - R - 1
+    lx, ly = bx0 + R, by0 + R
+    hx, hy = bx1 - R - 1, by1 - R - 1
     lo = -settle
-    xi = yi = xc = yc = off = mom = bg = mx = wts = None
+    inside = True
+    xc = yc = off = mom = bg = mx = wts = None
     for _ in range(max(1, iters)):
-        xi = [_floor(v + 0.5) for v in xs]
-        yi = [_floor(v + 0.5) for v in ys]
-        xc = [R if a < R else hx if a > hx else a for a in xi]
-        yc = [R if b < R else hy if b > hy else b for b in yi]
-        patch = flat[np.array([[b * gw + a] for a, b in zip(xc, yc)]) + offs]
+        xc = [_floor(v + 0.5) for v in xs]
+        yc = [_floor(v + 0.5) for v in ys]
+        inside = lx <= min(xc) and max(xc) <= hx and ly <= min(yc) and max(yc) <= hy
+        if not inside:                      # windows that leave the image: clip, not ok
+            xi, yi = xc, yc
+            xc = [lx if a < lx else hx if a > hx else a for a in xi]
+            yc = [ly if b < ly else hy if b > hy else b for b in yi]
+        patch = flat[np.add.outer([b * gw + a for a, b in zip(xc, yc)], offs)]
         ring = patch[:, :nr].copy()
         ring.partition(mid, axis=1)
         bg = ring[:, mid]
@@ -426,10 +436,13 @@ def measure_lists(gray: np.ndarray, xs: list[float], ys: list[float], win: int,
             ys.append(b + oy)
         if done:
             break
-    area = ((wts > 0) & g.disc).sum(axis=1).tolist()
+    area = (np.sign(wts) @ g.disc_f).tolist()      # weights are >= 0: count the positive
     hl = (mx - bg).tolist()
-    ok = [a == c and b == d and h > 1.0 and m[0] > 0
-          for a, c, b, d, h, m in zip(xi, xc, yi, yc, hl, mom)]
+    if inside:
+        ok = [h > 1.0 and m[0] > 0 for h, m in zip(hl, mom)]
+    else:
+        ok = [a == c and b == d and h > 1.0 and m[0] > 0
+              for a, c, b, d, h, m in zip(xi, xc, yi, yc, hl, mom)]
     shift = [_hypot(m[4] / m[3] - o[0], m[5] / m[3] - o[1]) if m[3] > 0 else 0.0
              for m, o in zip(mom, off)]
     return xs, ys, hl, ok, shift, [float(v) for v in area]

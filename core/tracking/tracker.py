@@ -18,8 +18,16 @@ from scipy.optimize import linear_sum_assignment
 
 from core.model import PointStatus
 
-from .detect import (DetectParams, blob_shape, clip_box, components, measure, measure_lists,
-                     refine, to_gray)
+from .detect import (
+    DetectParams,
+    blob_shape,
+    clip_box,
+    components,
+    measure,
+    measure_lists,
+    refine,
+    to_gray,
+)
 from .identify import CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge
 from .qc import QCParams, geometry_problems
 
@@ -128,17 +136,18 @@ class Tracker:
         y0 = max(0, math.floor(min(py) - pad))
         x1 = min(w, math.ceil(max(px) + pad) + 1)
         y1 = min(h, math.ceil(max(py) + pad) + 1)
-        gray = frame[y0:y1, x0:x1]
-        if gray.ndim == 3:
-            gray = to_gray(gray)
-        xs, ys, hh, ok, sh, ar = measure_lists(gray, [v - x0 for v in px], [v - y0 for v in py],
-                                               win, 4, 1.0)
+        if frame.ndim == 2 and frame.flags.c_contiguous:    # luma: measure in place
+            xs, ys, hh, ok, sh, ar = measure_lists(frame, px, py, win, 4, 1.0, (x0, y0, x1, y1))
+        else:
+            gray = to_gray(frame[y0:y1, x0:x1])
+            xs, ys, hh, ok, sh, ar = measure_lists(gray, [v - x0 for v in px],
+                                                   [v - y0 for v in py], win, 4, 1.0)
+            xs = [v + x0 for v in xs]
+            ys = [v + y0 for v in ys]
         if not all(ok) or max(sh) > self.p.qc.distractor_shift:
             return None
         rc, ra = self.ref_contrast, self.ref_halfarea
         m = self.m
-        xs = [v + x0 for v in xs]
-        ys = [v + y0 for v in ys]
         dist = []
         for i in range(m):
             if not (0.6 * rc[i] <= hh[i] <= 1.8 * rc[i] and 0.65 * ra[i] <= ar[i] <= 1.6 * ra[i]):

@@ -321,9 +321,9 @@ class VideoReader:
                 self._keys = np.array(keys, dtype=np.int64)
                 self._key_gap = int(np.diff(np.append(self._keys, k)).max())
                 self._key_scanned = k
-            else:                            # no packet flags to go by: assume long groups
+            else:                 # no packet flags to go by: grab up to ~50 frames forward
                 self._keys = np.zeros(1, dtype=np.int64)
-                self._key_gap = 250
+                self._key_gap = 32
                 self._key_scanned = 0
         return self._keys
 

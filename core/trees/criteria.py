@@ -90,6 +90,7 @@ class NodeData:
         return self._xt
 
     def std(self) -> np.ndarray:
+        """X.std(axis=0)."""
         n, d = self.X.shape
         if n <= 1:
             return np.zeros(d)
@@ -184,15 +185,35 @@ def delta_d_many(nodes: list[NodeData], Ms: list[np.ndarray]) -> list[np.ndarray
 
 
 def _kmeans2_centred(Xc: np.ndarray) -> np.ndarray:
+    """kmeans2 of data already centred on its mean."""
+    return _kmeans2_many([Xc])[0]
+
+
+def _kmeans2_many(Xcs: list[np.ndarray]) -> list[np.ndarray]:
+    """kmeans2 labels of many centred nodes; their principal directions in one eigh call."""
+    out: list = [None] * len(Xcs)
+    covs, todo = [], []
+    for b, Xc in enumerate(Xcs):
+        n = Xc.shape[0]
+        if n < 2:
+            out[b] = np.zeros(n, dtype=bool)
+            continue
+        cov = Xc.T @ Xc
+        if not cov.any():
+            out[b] = np.zeros(n, dtype=bool)
+            continue
+        covs.append(cov)
+        todo.append(b)
+    if todo:
+        _, vecs = np.linalg.eigh(np.stack(covs))        # the same LAPACK call per matrix
+        for b, v in zip(todo, vecs):
+            out[b] = _lloyd(Xcs[b], v[:, -1])
+    return out
+
+
+def _lloyd(Xc: np.ndarray, pc: np.ndarray) -> np.ndarray:
+    """2-means labels seeded by the split at the mean along the principal direction pc."""
     n = Xc.shape[0]
-    labels = np.zeros(n, dtype=bool)
-    if n < 2:
-        return labels
-    cov = Xc.T @ Xc
-    if not np.any(cov):
-        return labels
-    _, vecs = np.linalg.eigh(cov)
-    pc = vecs[:, -1]
     pc = pc if pc[np.argmax(np.abs(pc))] > 0 else -pc    # fixed sign, so labels never flip
     labels = (Xc @ pc) > 0
     for _ in range(KM_MAX_ITER):
@@ -232,6 +253,7 @@ def _entropy2(k: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 
 def _information_gain(y_sum: float, ky: np.ndarray, ny: np.ndarray, n: int) -> np.ndarray:
+    """IG from the class count, per-question class-in-yes counts and yes counts."""
     q = ny.shape[0]
     k_all = np.concatenate([[y_sum], ky, y_sum - ky])
     n_all = np.concatenate([[float(n)], ny, n - ny])
@@ -399,8 +421,7 @@ class KMCriterion(Criterion):
         qs = np.array([M.shape[1] for M in Ms])
         owner = np.repeat(np.arange(B), qs)
         ys, kys, nys = [], [], []
-        for nd, M in zip(nodes, Ms):
-            labels = _kmeans2_centred(nd.centred)
+        for nd, M, labels in zip(nodes, Ms, _kmeans2_many([nd.centred for nd in nodes])):
             ys.append(int(labels.sum()))
             kys.append(np.count_nonzero(M & labels[:, None], axis=0))
             nys.append(M.sum(axis=0))

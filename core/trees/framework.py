@@ -3,6 +3,11 @@
 Works on plain arrays: the trajectories of one channel `P` (N, d) and the answers of every
 question `A` (N, Q) bool. The phonetics (which question is which) stays outside; a question is
 known here only by its column, its priority rank and whether it is one of the forced tiers.
+
+Growth goes breadth first, one wave (the nodes queued at that moment) at a time. The small nodes
+of a wave, where per-call overhead would dominate, are scored together (`score_many`); every
+number is still computed by the same operations as for a node on its own, so the trees, and
+the model files, are bit-identical to one-node-at-a-time growth.
 """
 from __future__ import annotations
 
@@ -236,6 +241,7 @@ class _Prepared:
 
 
 def _prepare(nd: NodeData, rows: np.ndarray, ny: np.ndarray, m: int) -> _Prepared | None:
+    """The node's candidates (both children ≥ m) and their distinct partitions, or None."""
     n = nd.n
     cand = np.flatnonzero((ny >= m) & (n - ny >= m))
     if len(cand) == 0:

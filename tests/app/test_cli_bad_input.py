@@ -415,11 +415,8 @@ def test_real_sigint_during_track_exits_130(env):
     assert not out.exists() and not list(env.tmp.glob(".m.csv*"))
 
 
-# ---- known bad-input bugs in files being edited by others (reported, not fixed here) ------------
+# ---- core functions behind the CLI ------------------------------------------------------------
 
-@pytest.mark.xfail(strict=False, reason="core/experiments/protocol.read_ids decodes a binary ids "
-                   "file without catching UnicodeDecodeError (traceback, exit 1); that file is "
-                   "being edited by another engineer")
 def test_binary_ids_file_is_bad_input(env, capsys):
     ids = env.tmp / "ids.txt"
     ids.write_bytes(b"\xff\xfe\x00\xe8binary" * 50)
@@ -428,9 +425,6 @@ def test_binary_ids_file_is_bad_input(env, capsys):
     assert "ids.txt" in capsys.readouterr().err
 
 
-@pytest.mark.xfail(strict=False, reason="core/experiments/output.write_output mkdirs an out_dir "
-                   "that is a file (FileExistsError); the CLI checks --out first, but the core "
-                   "function should raise BadInput; that file is being edited by another engineer")
 def test_write_output_into_a_file_is_bad_input(tmp_path):
     from core.errors import BadInput
     from core.experiments.output import write_output
