@@ -9,6 +9,7 @@ import core.tracking.video as video_mod
 from core.tracking.detect import measure, measure_lists
 from core.tracking.identify import KalmanCV
 from core.tracking.video import VideoReader
+from video_helpers import CountingCapture
 
 
 def _frame(i: int, w: int = 160, h: int = 120) -> np.ndarray:
@@ -46,22 +47,6 @@ def mp4v(tmp_path_factory):
     return _write(tmp_path_factory.mktemp("seek") / "count.mp4", "mp4v", 120)
 
 
-class _CountingCapture:
-    """Wraps a cv2.VideoCapture and counts seeks (set(CAP_PROP_POS_FRAMES, ...))."""
-
-    def __init__(self, cap):
-        self.cap = cap
-        self.seeks = 0
-
-    def set(self, prop, value):
-        if prop == cv2.CAP_PROP_POS_FRAMES:
-            self.seeks += 1
-        return self.cap.set(prop, value)
-
-    def __getattr__(self, name):
-        return getattr(self.cap, name)
-
-
 def test_mjpg_colour_reader_decodes_one_packet_per_seek(mjpg, monkeypatch):
     r = VideoReader(mjpg, cache_size=0)
     assert r.jpeg and r.intra_only and r.key_gap == 1 and r.fourcc == "MJPG"
@@ -97,7 +82,7 @@ def test_inter_codec_grabs_forward_only_while_cheaper_than_a_seek(mp4v):
         seq.append(img)
     r = VideoReader(mp4v, cache_size=0)
     assert not r.jpeg and not r.intra_only and r.key_gap == 12 and len(seq) == r.n_frames == 120
-    r._cap = spy = _CountingCapture(r._cap)
+    r._cap = spy = CountingCapture(r._cap)
     assert np.array_equal(r.frame(10), seq[10]) and spy.seeks == 0
     assert np.array_equal(r.frame(25), seq[25]) and spy.seeks == 0   # 15 ahead: < 17 decodes
     # 40 ahead: a seek decodes 70 - 48 + 1 frames (+ its overhead), fewer than 40

@@ -7,6 +7,7 @@ import pytest
 
 from core.errors import BadInput
 from core.tracking.video import VideoReader
+from video_helpers import CountingCapture
 
 
 def _frame(i: int, w: int = 160, h: int = 120) -> np.ndarray:
@@ -43,25 +44,9 @@ def test_random_access_returns_the_frame_asked_for(avi):
     assert r.times_source == "container"
 
 
-class _CountingCapture:
-    """Wraps a cv2.VideoCapture and counts seeks (set(CAP_PROP_POS_FRAMES, ...))."""
-
-    def __init__(self, cap):
-        self.cap = cap
-        self.seeks = 0
-
-    def set(self, prop, value):
-        if prop == cv2.CAP_PROP_POS_FRAMES:
-            self.seeks += 1
-        return self.cap.set(prop, value)
-
-    def __getattr__(self, name):
-        return getattr(self.cap, name)
-
-
 def test_sequential_reads_do_not_seek(avi):
     r = VideoReader(avi, cache_size=0)
-    r._cap = spy = _CountingCapture(r._cap)
+    r._cap = spy = CountingCapture(r._cap)
     got = [(i, _which(img, 40)) for i, img in r.iter_frames(0, 12)]
     assert got == [(i, i) for i in range(12)]
     for i in range(12, 20):                       # frame(i) after frame(i - 1): plain reads
