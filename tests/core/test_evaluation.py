@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from core.evaluation import (GRID_STEP, EvaluationResult, channel_scores, evaluate, grid_times,
+from core.evaluation import (GRID_STEP, channel_scores, evaluate, grid_times,
                              interp_no_fill, normalise_utterances, score_tracks)
 from core.model import Alignment, FeatureTrack, Interval, Recording, Utterance
 
