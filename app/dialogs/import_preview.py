@@ -46,9 +46,17 @@ class ImportPreviewDialog(QDialog):
             plist.addItem(item)
         plist.setVisible(bool(problems))
         lay.addWidget(plist, 2)
+        n_errors = sum(1 for p in problems if str(p).startswith("error:"))
+        if n_errors:   # the import is all or nothing, like `visemelab import`: say so up front
+            note = QLabel(f"<b>{n_errors}</b> recording(s) have errors. An import is all or "
+                          "nothing, so fix them (or move them out of the folder) and import again.")
+            note.setWordWrap(True)
+            note.setStyleSheet("color: #ff6b6b;")
+            lay.addWidget(note)
         buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Cancel)
         ok = buttons.addButton("Import", QDialogButtonBox.ButtonRole.AcceptRole)
-        ok.setEnabled(bool(utts))
+        ok.setEnabled(bool(utts) and not n_errors)
+        self.import_button = ok
         buttons.accepted.connect(self.accept)
         buttons.rejected.connect(self.reject)
         lay.addWidget(buttons)

@@ -189,6 +189,7 @@ def test_import_preview_then_import(make_window, gui_corpus, prompts, tmp_path, 
     qtbot.addWidget(dlg)
     assert dlg.table.topLevelItemCount() == 1 and dlg.table.topLevelItem(0).text(0) == "demo_0000"
     assert dlg.problems.count() == len(preview.problems) >= 1
+    assert not dlg.import_button.isEnabled()   # all or nothing: errors must be fixed first
     assert w.ctx.project is not None and w.ctx.project.recordings() == []  # cancelled: unchanged
     # the good folder imports, in the worker, and the list shows it
     prompts.corpus, prompts.import_ok = gui_corpus, True
