@@ -19,8 +19,8 @@ FEATURE_HEADER: tuple[str, ...] = ("time",) + CHANNELS
 MARKER_HEADER: tuple[str, ...] = ("frame", "time") + tuple(f"{m}_{a}" for m in MARKERS for a in "xy")
 
 
-def read_text(path: str | Path, what: str = "file") -> str:
-    """The text of a small input file; BadInput for a missing, empty, binary or undecodable one."""
+def read_bytes(path: str | Path, what: str = "file") -> bytes:
+    """The bytes of an input file; BadInput for a missing, unreadable or empty one."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -30,6 +30,13 @@ def read_text(path: str | Path, what: str = "file") -> str:
         raise BadInput(f"cannot read {what}: {exc.strerror or exc}", file=path) from None
     if not raw.strip():
         raise BadInput(f"{what} is empty", file=path)
+    return raw
+
+
+def read_text(path: str | Path, what: str = "file") -> str:
+    """The text of a small input file; BadInput for a missing, empty, binary or undecodable one."""
+    path = Path(path)
+    raw = read_bytes(path, what)
     if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
         try:
             return raw.decode("utf-16")

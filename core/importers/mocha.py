@@ -7,6 +7,7 @@ import numpy as np
 
 from ..errors import BadInput
 from .channelmap import ChannelMap, load_channel_map
+from .csvio import read_bytes
 from .ema import EmaRead, ema_utterance, nan_count
 from .labels import make_alignment, past_end_problems, read_lab
 
@@ -70,12 +71,7 @@ def _isfloat(s: str) -> bool:
 def read_ema(path: str | Path, cmap: ChannelMap) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """(times, values (T, C) raw units, channel names) of a MOCHA `.ema`; breaks become NaN."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise BadInput(f"cannot read EMA file: {exc.strerror or exc}", file=path) from None
-    if not raw.strip():
-        raise BadInput("EMA file is empty", file=path)
+    raw = read_bytes(path, "EMA file")
     if raw.startswith(b"EST_File"):
         keys, names, body = _parse_header(raw, path)
         try:

@@ -7,6 +7,7 @@ import numpy as np
 
 from ..errors import BadInput
 from .channelmap import load_channel_map
+from .csvio import read_bytes
 from .ema import EmaRead, ema_utterance
 from .labels import make_alignment, past_end_problems, read_lab
 from .mocha import _ascii_matrix
@@ -16,12 +17,7 @@ def read_txy(path: str | Path, columns: tuple[str, ...], missing_value: float = 
              time_scale: float = 1e-6) -> tuple[np.ndarray, dict[str, np.ndarray], int]:
     """(times s, raw columns with missing → NaN, number of missing cells) of a `.txy` file."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise BadInput(f"cannot read .txy file: {exc.strerror or exc}", file=path) from None
-    if not raw.strip():
-        raise BadInput(".txy file is empty", file=path)
+    raw = read_bytes(path, ".txy file")
     if b"\x00" in raw[:4096]:
         raise BadInput(".txy file is binary; expected ASCII columns", file=path)
     mat = _ascii_matrix(raw.decode("ascii", errors="replace"), path)
