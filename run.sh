@@ -24,6 +24,19 @@ ensure_debian_packages() {
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >&2
 }
 
+# MediaPipe (markerless tracking) without its dependency on the non-headless
+# opencv-contrib-python, which would replace the headless cv2; its real runtime deps are in
+# pyproject.toml. 0.10.14 (the version grid-s1 was made with) has wheels for Python 3.8-3.12;
+# on a newer Python markerless tracking says it is unavailable.
+MEDIAPIPE_VERSION=0.10.14
+install_mediapipe() {
+    if .venv/bin/python -c 'import sys; sys.exit(sys.version_info >= (3, 13))'; then
+        .venv/bin/python -m pip install -q --no-deps "mediapipe==$MEDIAPIPE_VERSION"
+    else
+        echo "note: no mediapipe==$MEDIAPIPE_VERSION wheel for this Python; markerless tracking is unavailable" >&2
+    fi
+}
+
 ensure_venv() {
     local py="${PYTHON:-python3}"
     if [ ! -x .venv/bin/python ]; then
@@ -34,7 +47,8 @@ ensure_venv() {
     if [ ! -f .venv/.installed ] || [ pyproject.toml -nt .venv/.installed ]; then
         echo "installing Python packages into .venv (log: .venv/install.log)" >&2
         if ! { .venv/bin/python -m pip install -q --upgrade pip &&
-               .venv/bin/python -m pip install -q -e ".[test]"; } > .venv/install.log 2>&1; then
+               .venv/bin/python -m pip install -q -e ".[test]" &&
+               install_mediapipe; } > .venv/install.log 2>&1; then
             tail -n 30 .venv/install.log >&2
             echo "error: installing the Python packages failed (see .venv/install.log)" >&2
             exit 1

@@ -8,12 +8,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from PySide6.QtCore import QObject, QSettings, Qt, QThread, Signal, Slot
+from PySide6.QtCore import QObject, QSettings, Qt, QThread, QTimer, Signal, Slot
 from PySide6.QtGui import QUndoStack
 
 from app.dialogs import Prompts
 from core.errors import BadInput
-from app.workers import WorkerRunner
+from core.store.signals import Topic
+from app.workers import Background, WorkerRunner
 
 MAX_RECENT = 8
 
@@ -37,6 +38,7 @@ class AppContext(QObject):
     sigFeaturesChanged = Signal(str)         # rec_id
     sigDatabaseChanged = Signal()            # the viseme DB was rebuilt
     sigModelsChanged = Signal()              # models were trained or removed
+    sigEvaluationsChanged = Signal()         # an evaluation was stored
     sigMediaChanged = Signal(str)            # rec_id whose media was relinked
     sigStatusMessage = Signal(str, int)      # text, timeout in ms (0: until replaced)
     sigRecentChanged = Signal()              # the recent-projects list changed
@@ -49,17 +51,23 @@ class AppContext(QObject):
         self.prompts = prompts if prompts is not None else Prompts()
         self.undo_stack = QUndoStack(self)
         self.runner = WorkerRunner(self)
+        self.background = Background(self)   # quick read-only work for views (spectrograms)
         self.project = None
         self.window = None   # the main window, parent of dialogs (set by MainWindow)
         self.session = RecordingSession(self, self)
         self._bridges: list[tuple[object, object]] = []
-        self._sigRelay.connect(self._on_relay, Qt.ConnectionType.QueuedConnection)
+        self._sigStoreEvent.connect(self._emit_store_event, Qt.ConnectionType.QueuedConnection)
 
     # ---- project lifetime ---------------------------------------------------------------------
     def open_project(self, path: str | Path, relink: bool = True) -> None:
         """Open a .vlab project (ProjectError if unusable); ask for media that moved."""
         from core.store import Project
         project = Project.open(Path(path))
+        try:
+            project.verify()      # a damaged row is said now, not met by a view mid-draw
+        except BaseException:
+            project.close()
+            raise
         self._set_project(project)
         if relink:
             self.relink_missing_media()
@@ -77,6 +85,7 @@ class AppContext(QObject):
         if self.project is None:
             return
         self.runner.shutdown()
+        self.background.shutdown()
         self._set_project(None)
         self.sigProjectChanged.emit()
 
@@ -93,54 +102,59 @@ class AppContext(QObject):
         self.project = project
         if project is None:
             return
-        ev = project.events
-        pairs = [(ev.recordings_changed, self._on_recordings),
-                 (ev.markers_changed, self._on_markers),
-                 (ev.corrections_changed, self._on_corrections),
-                 (ev.alignment_changed, self._on_alignment),
-                 (ev.features_changed, self._on_features),
-                 (ev.database_changed, self._on_database),
-                 (ev.models_changed, self._on_models)]
-        for sig, slot in pairs:
-            sig.connect(slot)
-        self._bridges = pairs
+        project.events.changed.connect(self._on_store_event)
+        self._bridges = [(project.events.changed, self._on_store_event)]
         self.add_recent(project.path)
 
     # The store emits in the thread that committed (a worker, for an import): hop to the GUI
     # thread first, so every public signal of the context is emitted where widgets live.
-    _sigRelay = Signal(str, object)          # private: (signal name, args) from any thread
+    _sigStoreEvent = Signal(object)          # private: a StoreEvent from any thread
 
-    def _relay(self, name: str, args: tuple) -> None:
+    def _on_store_event(self, event) -> None:
+        """A committed change, as a `core.store.StoreEvent`; relayed to the GUI thread."""
         if QThread.currentThread() is self.thread():
-            getattr(self, name).emit(*args)
+            self._emit_store_event(event)
         else:
-            self._sigRelay.emit(name, args)
+            self._sigStoreEvent.emit(event)
 
-    @Slot(str, object)
-    def _on_relay(self, name: str, args) -> None:
-        getattr(self, name).emit(*args)
+    @Slot(object)
+    def _emit_store_event(self, event) -> None:
+        signal = {Topic.RECORDINGS: self.sigRecordingsChanged,
+                  Topic.MARKERS: self.sigMarkersChanged,
+                  Topic.CORRECTIONS: self.sigCorrectionsChanged,
+                  Topic.ALIGNMENT: self.sigAlignmentChanged,
+                  Topic.FEATURES: self.sigFeaturesChanged,
+                  Topic.DATABASE: self.sigDatabaseChanged,
+                  Topic.MODELS: self.sigModelsChanged,
+                  Topic.EVALUATIONS: self.sigEvaluationsChanged}[event.topic]
+        signal.emit(*event.args())
 
-    # bound methods (not lambdas) so disconnect finds them
-    def _on_recordings(self, *a) -> None:
-        self._relay("sigRecordingsChanged", ())
+    # ---- the one write path -------------------------------------------------------------------
+    # Every edit is a QUndoCommand pushed on `undo_stack`; the only other way to write is
+    # `run_replacing`, for a job whose writes the stack cannot take back (a replacing import, a
+    # database build). It clears the stack afterwards: its commands were made against the data
+    # that was just replaced, so undoing them would apply old edits to new data.
+    def run_replacing(self, label: str, fn, on_done=None, on_failed=None,
+                      replaced=lambda result: True):
+        """Run `fn(project, job)` in the worker; if it committed and `replaced(result)`, clear undo.
 
-    def _on_markers(self, rec_id, frames=None, *a) -> None:
-        self._relay("sigMarkersChanged", (str(rec_id), None if frames is None else list(frames)))
+        The user is told in the status bar that the history was cleared. A failed or cancelled
+        job rolled back and changed nothing, so the stack is kept. Returns the `Job`.
+        """
+        project = self.project
 
-    def _on_corrections(self, rec_id, *a) -> None:
-        self._relay("sigCorrectionsChanged", (str(rec_id),))
-
-    def _on_alignment(self, rec_id, *a) -> None:
-        self._relay("sigAlignmentChanged", (str(rec_id),))
-
-    def _on_features(self, rec_id, *a) -> None:
-        self._relay("sigFeaturesChanged", (str(rec_id),))
-
-    def _on_database(self, *a) -> None:
-        self._relay("sigDatabaseChanged", ())
-
-    def _on_models(self, *a) -> None:
-        self._relay("sigModelsChanged", ())
+        def done(result) -> None:
+            if self.project is not project:   # the project was closed or replaced meanwhile
+                return
+            if replaced(result) and self.undo_stack.count():
+                self.undo_stack.clear()
+                # after the runner's "<label>: finished" message, so the user sees this one
+                QTimer.singleShot(0, self, lambda: self.status(
+                    f"{label}: done — it cannot be undone, so the undo history was cleared", 0))
+            if on_done is not None:
+                on_done(result)
+        return self.runner.run(label, lambda job: fn(project, job), on_done=done,
+                               on_failed=on_failed)
 
     # ---- media that moved ---------------------------------------------------------------------
     def relink_missing_media(self) -> list[tuple[str, str, str]]:

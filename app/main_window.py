@@ -47,9 +47,30 @@ def apply_theme(app: QApplication) -> None:
     app.setStyleSheet("QToolBar { border: none; spacing: 4px; } "
                       "QToolButton { padding: 3px 7px; border-radius: 3px; } "
                       "QToolButton:hover { background: #343944; } "
+                      # the "more" button of a toolbar too narrow for its actions: keep its arrow
+                      "QToolButton#qt_toolbar_ext_button { padding: 0px; min-width: 16px; "
+                      "background: #2a2e36; } "
                       "QDockWidget::title { padding: 4px; background: #262a31; } "
                       "QTabBar::tab { padding: 5px 14px; } "
                       "QStatusBar QLabel { padding: 0 4px; }")
+
+
+def show_toolbar_overflow(root: QWidget) -> None:
+    """Give every toolbar's "more" button (shown when the window is too narrow for all its
+    actions) a light » that reads on the dark theme; Fusion's own arrow is near-black."""
+    from PySide6.QtGui import QIcon, QPainter, QPixmap
+    from PySide6.QtWidgets import QToolBar, QToolButton
+    pm = QPixmap(12, 16)
+    pm.fill(Qt.GlobalColor.transparent)
+    p = QPainter(pm)
+    p.setPen(QColor("#e8eaed"))
+    p.drawText(pm.rect(), Qt.AlignmentFlag.AlignCenter, "»")
+    p.end()
+    for tb in root.findChildren(QToolBar):
+        ext = tb.findChild(QToolButton, "qt_toolbar_ext_button")
+        if ext is not None:
+            ext.setIcon(QIcon(pm))
+            ext.setToolTip("more actions (the window is too narrow to show them all)")
 
 
 def create_app(argv: list[str] | None = None) -> QApplication:
@@ -61,6 +82,10 @@ def create_app(argv: list[str] | None = None) -> QApplication:
         app.setOrganizationName("VisemeLab")
         apply_theme(app)
     return app
+
+
+PROGRESS_WIDTH, JOB_LABEL_WIDTH = 300, 240
+"""Pixels of the status bar's progress bar and job label (their texts are elided to fit)."""
 
 
 class MainWindow(QMainWindow):
@@ -75,6 +100,7 @@ class MainWindow(QMainWindow):
         self._rows_cache: dict = {}
         self._build_recordings()
         self._build_workspaces()
+        show_toolbar_overflow(self)
         self._build_status()
         self._build_menus()
         self.help = HelpOverlay(self)
@@ -95,6 +121,9 @@ class MainWindow(QMainWindow):
         c.sigRecentChanged.connect(self._fill_recent)
         c.session.sigRecordingChanged.connect(self.recordings.select)
         c.session.sigRecordingChanged.connect(self._show_recording_info)
+        c.sigCorrectionsChanged.connect(self._recording_info_changed)
+        c.sigRecordingsChanged.connect(self._recording_info_changed)
+        c.sigMediaChanged.connect(self._recording_info_changed)
         self._restore_layout()
         self._on_project_changed()
 
@@ -134,7 +163,7 @@ class MainWindow(QMainWindow):
     def _build_status(self) -> None:
         sb = self.statusBar()
         self.progress = QProgressBar()
-        self.progress.setFixedWidth(240)
+        self.progress.setFixedWidth(PROGRESS_WIDTH)
         self.progress.setTextVisible(True)
         self.cancel_button = QPushButton("Cancel")
         self.cancel_button.clicked.connect(self.ctx.runner.cancel)
@@ -209,12 +238,22 @@ class MainWindow(QMainWindow):
         geo, state = s.value("window/geometry"), s.value("window/state")
         if isinstance(geo, QByteArray) and not geo.isEmpty():
             self.restoreGeometry(geo)
-        if isinstance(state, QByteArray) and not state.isEmpty():
+        self._layout_restored = isinstance(state, QByteArray) and not state.isEmpty()
+        if self._layout_restored:
             self.restoreState(state)
         splitter = s.value("tracking/splitter")
         ws = self.workspaces.get("tracking")
         if ws is not None and isinstance(splitter, QByteArray) and not splitter.isEmpty():
             ws.splitter.restoreState(splitter)
+
+    def showEvent(self, event) -> None:
+        super().showEvent(event)
+        if not getattr(self, "_dock_sized", False) and not self._layout_restored:
+            # a first start: the recordings take about a quarter of the window, so a small
+            # screen (1024 px) still leaves the workspace room for its toolbars and views
+            self._dock_sized = True
+            width = int(min(max(self.width() * 0.25, 240), 430))
+            self.resizeDocks([self.recordings_dock], [width], Qt.Orientation.Horizontal)
 
     def save_layout(self) -> None:
         s = self.ctx.settings
@@ -293,6 +332,11 @@ class MainWindow(QMainWindow):
         for name, menu in self.workspace_menus.items() if hasattr(self, "workspace_menus") else ():
             menu.menuAction().setVisible(self.workspaces[name] is current)
 
+    def _recording_info_changed(self, rec_id: str | None = None) -> None:
+        """Keep the recording panel true: its corrections, transcript or media changed."""
+        if rec_id in (None, self.ctx.session.rec_id) and self.ctx.session.rec_id:
+            self._show_recording_info(self.ctx.session.rec_id)
+
     def _show_recording_info(self, rec_id: str) -> None:
         s = self.ctx.session
         rec = s.recording
@@ -333,20 +377,6 @@ class MainWindow(QMainWindow):
         self.recordings.set_rows(rows, current=self.ctx.session.rec_id)
 
     # ---- long jobs ----------------------------------------------------------------------------
-    def run_on_project(self, label: str, fn, on_done=None) -> None:
-        """Run fn(project, job) in the worker on the open project.
-
-        The store gives each thread its own SQLite connection and emits its change events after
-        commit; the context relays them to the GUI thread, so the views refresh by themselves.
-        """
-        project = self.ctx.project
-
-        def done(result) -> None:
-            if on_done is not None and self.ctx.project is project:
-                on_done(result)
-        self.ctx.runner.run(label, lambda job: fn(project, job), on_done=done,
-                            on_failed=self._job_failed)
-
     def import_corpus(self) -> None:
         if self.ctx.runner.busy:
             return
@@ -375,15 +405,22 @@ class MainWindow(QMainWindow):
                     f"{len(clash)} recording(s) of this folder are already in the project "
                     f"({', '.join(clash[:6])}{' …' if len(clash) > 6 else ''}).\n\nReplace "
                     "them? Their markers, corrections, alignments and features in the project "
-                    "are replaced by the folder's (Undo does not bring them back)."):
+                    "are replaced by the folder's (Undo does not bring them back, and the undo "
+                    "history is cleared)."):
                 QTimer.singleShot(0, self, lambda: self.ctx.status(  # after "Reading …: finished"
                     "import cancelled; the project is unchanged"))
                 return
             from core.project_ops import import_corpus
-            self.run_on_project(f"Importing {Path(folder).name}",
-                                lambda p, job: import_corpus(p, folder, job=job,
-                                                             replace_existing=bool(clash)),
-                                on_done=lambda rep: self.ctx.status(f"imported {folder}"))
+            from core.tracking.method import set_corpus_method
+
+            def do_import(p, job):
+                rep = import_corpus(p, folder, job=job, replace_existing=bool(clash))
+                set_corpus_method(p, folder)     # markers | markerless, from corpus.json
+                return rep
+            self.ctx.run_replacing(f"Importing {Path(folder).name}", do_import,
+                                   on_done=lambda rep: self.ctx.status(f"imported {folder}"),
+                                   on_failed=self._job_failed,
+                                   replaced=lambda rep: bool(rep.replaced))
         self.ctx.runner.run(f"Reading {Path(folder).name}", read, on_done=confirm,
                             on_failed=self._job_failed)
 
@@ -391,9 +428,10 @@ class MainWindow(QMainWindow):
         if self.ctx.project is None or self.ctx.runner.busy:
             return
         from core.project_ops import build_database
-        self.run_on_project("Building the viseme database",
-                            lambda p, job: build_database(p, job=job),
-                            on_done=lambda rep: self.ctx.status("viseme database built"))
+        self.ctx.run_replacing("Building the viseme database",
+                               lambda p, job: build_database(p, job=job),
+                               on_done=lambda rep: self.ctx.status("viseme database built"),
+                               on_failed=self._job_failed)
 
     def _job_failed(self, outcome) -> None:
         from app.dialogs import error_text
@@ -404,7 +442,9 @@ class MainWindow(QMainWindow):
             w.setVisible(visible)
 
     def _job_started(self, label: str) -> None:
-        self.job_label.setText(label)
+        fm = self.job_label.fontMetrics()
+        self.job_label.setText(fm.elidedText(label, Qt.TextElideMode.ElideMiddle, JOB_LABEL_WIDTH))
+        self.job_label.setToolTip(label)
         self.progress.setRange(0, 0)
         self._set_job_widgets(True)
         self.cancel_button.setEnabled(True)
@@ -413,8 +453,12 @@ class MainWindow(QMainWindow):
         if total > 0:
             self.progress.setRange(0, total)
             self.progress.setValue(min(done, total))
-        if message:
-            self.progress.setFormat(f"%p%  {message}"[:60])
+        if message:   # one line: the message is shortened to fit the bar, whole in the tooltip
+            fm = self.progress.fontMetrics()
+            room = self.progress.width() - 16 - fm.horizontalAdvance("100%  ")
+            short = fm.elidedText(message.replace("%", " pc"), Qt.TextElideMode.ElideRight, room)
+            self.progress.setFormat(f"%p%  {short}")
+            self.progress.setToolTip(message)
 
     def _job_finished(self, outcome) -> None:
         self._set_job_widgets(False)

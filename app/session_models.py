@@ -11,8 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 from PySide6.QtCore import QObject, Signal
 
+from core.errors import BadInput
 from core.model import MarkerTrack, PointStatus, Recording
-from widgets.frame_cache import FrameCache
+from core.frame_cache import FrameCache
+from core.tracking.review import next_in_queue, review_frames, review_rows
 from widgets.flag_list import FlagRow
 from widgets.recordings_list import RecordingRow
 
@@ -82,7 +84,11 @@ class RecordingSession(QObject):
         if not self.recording.video:
             self.media_error = "no video"
             return
-        path = project.media_path(self.rec_id, "video")
+        try:
+            path = project.media_path(self.rec_id, "video")
+        except BadInput as exc:      # a stored path that leaves the project: never followed
+            self.media_error = str(exc)
+            return
         if path is None or not path.exists():
             self.media_error = f"media missing: {self.recording.video}"
             return
@@ -161,35 +167,25 @@ class RecordingSession(QObject):
 
     # ---- flags --------------------------------------------------------------------------------
     def flagged_frames(self) -> list[int]:
-        """Frames with at least one FLAGGED point, in order."""
+        """Frames in the review queue (core.tracking.review), in order."""
         if self.track is None:
             return []
-        return [int(f) for f in np.flatnonzero((self.track.status == PointStatus.FLAGGED).any(1))]
+        return [int(f) for f in np.flatnonzero(review_frames(self.track))]
 
     def flag_rows(self) -> list[FlagRow]:
-        t = self.track
-        if t is None:
+        """The review queue as the flag list shows it: every reason, per marker."""
+        if self.track is None:
             return []
-        rows = []
-        for f in self.flagged_frames():
-            ms = np.flatnonzero(t.status[f] == PointStatus.FLAGGED)
-            reasons: list[str] = []
-            for key in [(f, -1)] + [(f, int(m)) for m in ms]:
-                for r in t.flags.get(key, []):
-                    if r not in reasons:
-                        reasons.append(r)
-            rows.append(FlagRow(f, float(t.times[f]), tuple(t.markers[m] for m in ms),
-                                tuple(reasons)))
-        return rows
+        t = self.track
+        return [FlagRow(r.frame, r.time, tuple(t.markers[m] for m in r.markers),
+                        tuple(f"{who}: {', '.join(rs)}" for who, rs in r.reasons))
+                for r in review_rows(t)]
 
     def next_flagged(self, direction: int) -> int | None:
-        """The next (direction +1) or previous (-1) flagged frame from the current one."""
-        flagged = self.flagged_frames()
-        if direction > 0:
-            later = [f for f in flagged if f > self.frame]
-            return later[0] if later else None
-        earlier = [f for f in flagged if f < self.frame]
-        return earlier[-1] if earlier else None
+        """The next (direction +1) or previous (-1) frame of the review queue."""
+        if self.track is None:
+            return None
+        return next_in_queue(self.track, self.frame, direction)
 
     # ---- staging a drag -----------------------------------------------------------------------
     def stage(self, marker: int, xy: tuple[float, float]) -> None:
@@ -262,7 +258,7 @@ def recording_rows(project, cache: dict | None = None) -> list[RecordingRow]:
                 cache[rec.id] = (False, rec.n_frames, 0.0, 0.0)
             else:
                 n = t.n_frames
-                fl = float((t.status == PointStatus.FLAGGED).any(1).mean() * 100)
+                fl = float(review_frames(t).mean() * 100)
                 co = float((t.status == PointStatus.CORRECTED).any(1).mean() * 100)
                 cache[rec.id] = (True, n, fl, co)
         tracked, n, fl, co = cache[rec.id]

@@ -152,3 +152,67 @@ class WorkerRunner(QObject):
         self.last_outcome = outcome
         self.sigBusyChanged.emit(False)
         self.sigFinished.emit(outcome)
+
+
+class Background(QObject):
+    """Quick read-only computations off the GUI thread (no progress, no cancel; the latest wins).
+
+    For work a view needs when something opens (a spectrogram), which must not wait for the
+    runner's one long job. `submit(key, fn)` runs `fn()` in a pool thread; `sigDone(key, result)`
+    is emitted on the GUI thread, only for the latest submission of that key.
+    """
+
+    sigDone = Signal(object, object)         # key, result of fn()
+    _sigResult = Signal(object, int, object)  # private: key, token, result (from a pool thread)
+
+    def __init__(self, parent: QObject | None = None):
+        super().__init__(parent)
+        # a Python thread, not QThreadPool + QRunnable.create: the pool deletes a finished
+        # QRunnable behind shiboken's back, and a later QObject at the same address came back
+        # as that stale QRunnable wrapper (crashes in pyqtgraph when a window was built)
+        from concurrent.futures import ThreadPoolExecutor
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="background")
+        self._futures: set = set()
+        self._tokens: dict[object, int] = {}
+        self._sigResult.connect(self._on_result, Qt.ConnectionType.QueuedConnection)
+
+    def submit(self, key, fn: Callable[[], Any]) -> None:
+        """Compute `fn()` in the background; an earlier pending result of `key` is dropped."""
+        token = self._tokens.get(key, 0) + 1
+        self._tokens[key] = token
+
+        def run() -> None:
+            if self._tokens.get(key) != token:   # superseded before it started
+                return
+            try:
+                result = fn()
+            except Exception as exc:             # delivered as the result: the view says why
+                result = exc
+            try:
+                self._sigResult.emit(key, token, result)
+            except RuntimeError:                 # the receiver was deleted meanwhile
+                pass
+        fut = self._pool.submit(run)
+        self._futures.add(fut)
+        fut.add_done_callback(self._futures.discard)
+
+    def _wait(self, timeout_ms: int) -> None:
+        from concurrent.futures import wait
+        wait(list(self._futures), timeout=timeout_ms / 1000.0)
+
+    def settle(self, timeout_ms: int = 30000) -> None:
+        """Wait for pending work and deliver its results (screenshots, tests)."""
+        from PySide6.QtCore import QCoreApplication
+        self._wait(timeout_ms)
+        QCoreApplication.processEvents()
+
+    def shutdown(self, timeout_ms: int = 30000) -> None:
+        """Drop pending results and wait for the running computation, so no thread outlives us."""
+        self._tokens.clear()
+        self._wait(timeout_ms)
+
+    @Slot(object, int, object)
+    def _on_result(self, key, token: int, result) -> None:
+        if self._tokens.get(key) == token:
+            del self._tokens[key]
+            self.sigDone.emit(key, result)

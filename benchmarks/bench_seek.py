@@ -149,7 +149,7 @@ def seek_and_draw(app, window, rec_id: str, order: list[int], pace_s: float = 0.
             time.sleep(0.01)
     else:
         s.frames.close()                   # no prefill, no read-ahead: every seek decodes
-        from widgets.frame_cache import FrameCache
+        from core.frame_cache import FrameCache
         s.frames = FrameCache(s.reader, read_ahead=0)
     s.set_frame(order[0] + 1 if order[0] == 0 else 0)
     app.processEvents()

@@ -21,6 +21,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from core.evaluation import GRID_STEP  # noqa: E402
 from core.importers.corpus import read_corpus  # noqa: E402
 from core.synthesis import synthesise  # noqa: E402
 from core.trees import ALGORITHMS, TreeParams, train  # noqa: E402
@@ -95,7 +96,7 @@ def main(argv=None) -> int:
 
     print("\nsynthesis (md-cart model, test utterances), time per utterance:")
     m = models["md-cart"]
-    for label, rate in (("25 Hz", 25.0), ("2.4 ms grid", 1 / 0.0024)):
+    for label, rate in (("25 Hz", 25.0), ("2.4 ms grid", 1 / GRID_STEP)):
         times, durs = [], []
         for u in test_utts:
             ph = u.alignment.phones

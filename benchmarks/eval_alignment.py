@@ -1,101 +1,309 @@
-"""Boundary error of the automatic aligner against reference phone times.
+"""Boundary error, by phone class, and confidence AUC of the automatic aligner; speed per recording.
 
-Usage: python benchmarks/eval_alignment.py [--corpus DIR] [--emur DIR] [--n N] [--offset MS] [--json]
+Usage: python benchmarks/eval_alignment.py [--corpus DIR] [--realdata DIR] [--n N] [--no-refine]
+                                           [--fit-confidence] [--json] [-v]
 
-- `--corpus`: a folder in the corpus format with `corpus.json` (texts) and `<id>.TextGrid`
-  (phones tier: the true times of ../shared/corpus/vtl-speaker-a's synthetic speech).
-- `--emur`: the emuR `ae` demo (real speech, 20 kHz): transcripts in `<id>.txt`, hand-corrected
-  phones in the `Phonetic` tier (SAMPA-style labels, mapped by resources/phones/sampa.json).
-Phones are paired by edit distance (core.alignment_score), so boundaries of phones the aligner
-labels differently still count. The aligner gets only the audio and the text.
+Data (each skipped when absent; the aligner gets only the audio and the text):
+- `--corpus`: a corpus-format folder (corpus.json texts, `<id>.TextGrid` phones): by default
+  ../shared/corpus/vtl-speaker-a, whose phone times are the synthesiser's ground truth.
+- `--realdata`: ../shared/realdata: the emuR `ae` demo (hand-corrected `Phonetic` tier, SAMPA),
+  MOCHA-TIMIT fsew0_001 (`.lab` phones), the two Haskins IEEE sentences (phones in the .mat).
+  MOCHA's and Haskins' phones are the corpora's own labels (automatic alignment, corrected by
+  the corpus makers where they were), so they are a second opinion rather than ground truth.
+Phones are paired by edit distance (core.alignment.score); a boundary's class comes from the
+reference labels either side (stop release, fricative onset, vowel–vowel, nasal, other). The AUC
+is that of (1 − confidence of the phone starting at the boundary) for errors over 20 ms.
+`--no-refine` gives the aligner without the change-point pass (the figures before it).
+`--witness` adds the video witness on the corpus: bilabial boundaries before and after snapping
+to the lips of `<id>.markers.csv` (video rate).
+Speed: seconds of audio aligned per second (decoding, refinement, confidence), wall clock and
+process CPU time (the latter is what one core gives on a loaded machine), one thread.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from core.alignment import AlignOptions, align_audio  # noqa: E402
-from core.alignment_score import BoundaryScore, boundary_errors  # noqa: E402
+from core.alignment import AlignOptions, align_samples, load_audio_16k  # noqa: E402
+from core.alignment.refine import RefineOptions  # noqa: E402
+from core.alignment.score import BoundaryScore, auc, boundary_errors, pair_phones  # noqa: E402
+from core.model import Alignment  # noqa: E402
 from core.textgrid_io import read_alignment  # noqa: E402
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"
+SHARED = Path(os.environ.get("VISEMELAB_SHARED", Path(__file__).resolve().parents[2] / "shared"))
+CLASSES = ("stop release", "fricative onset", "vowel-vowel", "nasal", "other")
 
 
-def corpus_items(folder: Path, n: int | None = None) -> list[tuple[str, Path, str, Path]]:
-    """(id, wav, text, TextGrid) of a corpus-format folder."""
+@dataclass
+class Item:
+    """One recording to align: its id, a loader of 16 kHz int16 samples, text and reference."""
+
+    uid: str
+    samples: object            # callable () -> np.ndarray
+    text: str
+    reference: object          # callable () -> Alignment
+
+
+def corpus_items(folder: Path, n: int | None = None) -> list[Item]:
+    """Items of a corpus-format folder."""
     meta = json.loads((folder / "corpus.json").read_text(encoding="utf-8"))
     utts = meta["utterances"][:n] if n else meta["utterances"]
-    return [(u["id"], folder / f"{u['id']}.wav", u["text"], folder / f"{u['id']}.TextGrid")
-            for u in utts]
+    return [Item(u["id"], lambda w=folder / f"{u['id']}.wav": load_audio_16k(w), u["text"],
+                 lambda g=folder / f"{u['id']}.TextGrid": read_alignment(g)) for u in utts]
 
 
-def emur_items(folder: Path, n: int | None = None) -> list[tuple[str, Path, str, Path]]:
-    """(id, wav, text, TextGrid) of the emuR ae demo."""
-    out = [(p.stem, p, p.with_suffix(".txt").read_text(encoding="utf-8").strip(),
-            p.with_suffix(".TextGrid")) for p in sorted(folder.glob("*.wav"))]
+def emur_items(folder: Path, n: int | None = None) -> list[Item]:
+    """Items of the emuR ae demo (hand-corrected Phonetic tier, SAMPA-style labels)."""
+    out = [Item(p.stem, lambda w=p: load_audio_16k(w),
+                p.with_suffix(".txt").read_text(encoding="utf-8").strip(),
+                lambda g=p.with_suffix(".TextGrid"): read_alignment(g, phone_tier="Phonetic",
+                                                                    alphabet="sampa"))
+           for p in sorted(folder.glob("*.wav"))]
     return out[:n] if n else out
 
 
-def evaluate(items, phone_tier="phones", alphabet="xsampa", options: AlignOptions | None = None,
-             verbose: bool = False) -> tuple[BoundaryScore, list[str]]:
-    """Align each item and score it against its reference; returns the pooled score, failures."""
-    total, failed = BoundaryScore.empty(), []
-    for uid, wav, text, grid in items:
-        ref = read_alignment(grid, phone_tier=phone_tier, alphabet=alphabet)
+def mocha_items(folder: Path) -> list[Item]:
+    """MOCHA-TIMIT fsew0_001 with its .lab phones."""
+    from core.importers.mocha import read_mocha
+    return [Item("fsew0_001", lambda: load_audio_16k(folder / "fsew0_001.wav"),
+                 "This was easy for us.",
+                 lambda: read_mocha(folder / "fsew0_001.ema").utterance.alignment)]
+
+
+def haskins_items(folder: Path) -> list[Item]:
+    """The Haskins IEEE sentences: audio and ARPAbet phones inside the .mat files."""
+    import scipy.io
+
+    from core.alignment import to_16k_int16
+    from core.importers.haskins import read_haskins
+
+    def audio(p):
+        arr = scipy.io.loadmat(str(p), squeeze_me=True, struct_as_record=False)
+        a = next(e for e in next(iter(v for k, v in arr.items() if not k.startswith("__")))
+                 if str(e.NAME).upper() == "AUDIO")
+        x = np.asarray(a.SIGNAL, dtype=float).ravel()
+        return to_16k_int16(x / (np.max(np.abs(x)) + 1e-12) * 0.9, int(a.SRATE), str(p))
+    return [Item(p.stem, lambda p=p: audio(p), "The birch canoe slid on the smooth planks.",
+                 lambda p=p: read_haskins(p).utterance.alignment)
+            for p in sorted(folder.glob("*.mat"))]
+
+
+def _inventory():
+    from core.phonetics.inventory import _default_inventory
+    return _default_inventory()
+
+
+def phone_class(left: str, right: str, inv=None) -> str:
+    """The class of the boundary between reference phones `left` and `right`."""
+    inv = inv or _inventory()
+
+    def has(lab, a):
         try:
-            hyp, _ = align_audio(wav, text, options=options)
+            return inv.has(lab, a)
+        except Exception:
+            return False
+    if has(left, "stop") or has(left, "affricate"):
+        return "stop release"
+    if has(right, "fricative") or has(right, "affricate"):
+        return "fricative onset"
+    if has(left, "vowel") and has(right, "vowel"):
+        return "vowel-vowel"
+    if has(left, "nasal") or has(right, "nasal"):
+        return "nasal"
+    return "other"
+
+
+@dataclass
+class Result:
+    """Pooled boundary score, per-class scores, confidences of the paired boundaries, timings."""
+
+    score: BoundaryScore
+    by_class: dict
+    conf: list
+    align_s: float
+    audio_s: float
+    cpu_s: float
+    failed: list
+    features: list
+
+
+def evaluate(items: list[Item], options: AlignOptions | None = None, verbose: bool = False,
+             keep_features: bool = False) -> Result:
+    """Align each item and score it against its reference."""
+    inv = _inventory()
+    res = Result(BoundaryScore.empty(), {c: BoundaryScore.empty() for c in CLASSES}, [], 0.0, 0.0,
+                 0.0, [], [])
+    for it in items:
+        try:
+            ref: Alignment = it.reference()
+            x = it.samples()
+            t0, c0 = time.perf_counter(), time.process_time()
+            hyp, report = align_samples(x, it.text, source=it.uid, options=options)
+            res.align_s += time.perf_counter() - t0
+            res.cpu_s += time.process_time() - c0
+            res.audio_s += len(x) / 16000
         except Exception as exc:  # report and go on: a failure is part of the figure
-            failed.append(f"{uid}: {exc}")
+            res.failed.append(f"{it.uid}: {exc}")
             continue
         s = boundary_errors(ref.phones, hyp.phones, ref.xmin, ref.xmax)
+        res.score = res.score + s
+        pairs = [(i, j) for i, j in pair_phones([p.label for p in ref.phones],
+                                                [p.label for p in hyp.phones])
+                 if ref.xmin + 1e-6 < ref.phones[i].start < ref.xmax - 1e-6]
+        for (i, j), err, lab in zip(pairs, s.errors, s.labels):
+            c = phone_class(*lab, inv)
+            res.by_class[c] = res.by_class[c] + BoundaryScore(np.array([err]), 1, [lab])
+            res.conf.append(report.confidence[j])
+        if keep_features:
+            res.features.append((hyp, report, pairs, s.errors))
         if verbose:
-            print(uid, json.dumps({k: round(v, 2) for k, v in s.summary().items()}))
-        total = total + s
-    return total, failed
+            print(" ", it.uid, json.dumps({k: round(v, 2) for k, v in s.summary().items()}))
+    return res
 
 
-def _line(name: str, score: BoundaryScore, failed: list[str], seconds: float) -> str:
-    s = score.summary()
+def summary(res: Result) -> dict:
+    """The figures of one data set."""
+    out = dict(res.score.summary())
+    out["failed"] = res.failed
+    out["by_class"] = {c: {k: v for k, v in s.summary().items()
+                           if k in ("n", "median_ms", "within_20ms", "bias_ms")}
+                       for c, s in res.by_class.items() if len(s.errors)}
+    if res.conf:
+        err = res.score.abs_ms > 20.0
+        out["auc_over_20ms"] = auc(1.0 - np.asarray(res.conf), err)
+    out["x_real_time"] = res.audio_s / res.align_s if res.align_s else None
+    out["x_real_time_cpu"] = res.audio_s / res.cpu_s if res.cpu_s else None
+    return out
+
+
+def _print(name: str, s: dict) -> None:
     if not s.get("n"):
-        return f"{name}: no boundaries scored ({len(failed)} failed)"
-    return (f"{name}: {s['n']} of {s['n_reference']} boundaries paired "
-            f"({100 * s['coverage']:.1f} %), median {s['median_ms']:.1f} ms, "
-            f"90 % {s['p90_ms']:.1f} ms, within 20 ms {100 * s['within_20ms']:.1f} %, "
-            f"within 40 ms {100 * s['within_40ms']:.1f} %, bias {s['bias_ms']:+.1f} ms, "
-            f"{len(failed)} failed, {seconds:.1f} s")
+        print(f"{name}: no boundaries scored; failed: {s.get('failed')}")
+        return
+    print(f"{name}: {s['n']} of {s['n_reference']} boundaries, median {s['median_ms']:.1f} ms, "
+          f"90 % {s['p90_ms']:.1f} ms, within 20 ms {100 * s['within_20ms']:.1f} %, "
+          f"bias {s['bias_ms']:+.1f} ms, AUC {s.get('auc_over_20ms', float('nan')):.3f}, "
+          f"{s['x_real_time']:.1f}x real time ({s['x_real_time_cpu']:.1f}x in CPU time), "
+          f"{len(s['failed'])} failed")
+    for c, v in s["by_class"].items():
+        print(f"    {c:16s} n {v['n']:4d}  median {v['median_ms']:5.1f} ms  within 20 ms "
+              f"{100 * v['within_20ms']:5.1f} %  bias {v['bias_ms']:+5.1f} ms")
+
+
+def fit_confidence(res: Result) -> None:
+    """Fit the logistic confidence model on these boundaries and print its constants."""
+    from sklearn.linear_model import LogisticRegression
+
+    rows, ys = [], []
+    for hyp, report, pairs, errors in res.features:
+        for (i, j), e in zip(pairs, errors):
+            if j > 0:
+                rows.append(report.features[j])
+                ys.append(abs(e) * 1000 > 20.0)
+    X, y = np.asarray(rows), np.asarray(ys)
+    mean, scale = X.mean(0), X.std(0) + 1e-9
+    lr = LogisticRegression().fit((X - mean) / scale, y)
+    print("_MEAN =", np.round(mean, 3).tolist())
+    print("_SCALE =", np.round(scale, 3).tolist())
+    print("_COEF =", np.round(lr.coef_[0], 3).tolist())
+    print("_INTERCEPT =", round(float(lr.intercept_[0]), 3))
+
+
+def witness(folder: Path, n: int | None = None, options: AlignOptions | None = None) -> dict:
+    """Bilabial boundaries before and after snapping to the video (markers.csv at the video rate):
+    how many are flagged, and their errors against the reference."""
+    from core.alignment.witness import BILABIALS, snap_to_video, witness_flags
+    from core.tracking.csvio import read_track_csv
+    meta = json.loads((folder / "corpus.json").read_text(encoding="utf-8"))
+    fps = float(meta.get("fps", 25.0))
+    before, after, flagged_before, flagged_after = [], [], [], []
+    by_edge: dict[str, list] = {"start": [[], []], "end": [[], []]}
+    n_flags = n_bilabial = 0
+    for it in corpus_items(folder, n):
+        ref = it.reference()
+        hyp, _ = align_samples(it.samples(), it.text, options=options)
+        track = read_track_csv(folder / f"{it.uid}.markers.csv", fps)
+        flags = witness_flags(hyp, track, fps)
+        snapped = snap_to_video(hyp, flags)
+        n_flags += len(flags)
+        moved = {(f.phone, f.edge) for f in flags if f.video_time is not None}
+        pairs = pair_phones(ref.labels(), hyp.labels())
+        for i, j in pairs:
+            if ref.phones[i].label not in BILABIALS or hyp.phones[j].label not in BILABIALS:
+                continue
+            n_bilabial += 1
+            for edge, ri, hj in (("start", i, j), ("end", i + 1, j + 1)):
+                if not (0 < ri < len(ref.phones) and hj < len(hyp.phones)):
+                    continue
+                e0 = abs(hyp.phones[hj].start - ref.phones[ri].start) * 1000
+                e1 = abs(snapped.phones[hj].start - ref.phones[ri].start) * 1000
+                before.append(e0)
+                after.append(e1)
+                if (j, edge) in moved:
+                    flagged_before.append(e0)
+                    flagged_after.append(e1)
+                    by_edge[edge][0].append(e0)
+                    by_edge[edge][1].append(e1)
+
+    def st(v):
+        v = np.round(np.asarray(v), 2)
+        return {"n": int(len(v)), "median_ms": float(np.median(v)) if len(v) else None,
+                "within_20ms": float(np.mean(v <= 20)) if len(v) else None,
+                "within_40ms": float(np.mean(v <= 40)) if len(v) else None}
+    return {"bilabial_phones": n_bilabial, "flags": n_flags,
+            "bilabial_boundaries_before": st(before), "bilabial_boundaries_after": st(after),
+            "snapped_before": st(flagged_before), "snapped_after": st(flagged_after),
+            **{f"snapped_{k}_before": st(v[0]) for k, v in by_edge.items()},
+            **{f"snapped_{k}_after": st(v[1]) for k, v in by_edge.items()}}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--corpus", default=str(SHARED / "corpus" / "vtl-speaker-a"))
-    ap.add_argument("--emur", default=str(SHARED / "realdata" / "emuR_ae_demo"),
-                    help="emuR ae demo folder ('' to skip)")
-    ap.add_argument("--n", type=int, default=None, help="only the first N utterances")
-    ap.add_argument("--offset", type=float, default=None, help="frame offset in ms")
+    ap.add_argument("--corpus", default=str(SHARED / "corpus" / "vtl-speaker-a"),
+                    help="corpus-format folder with true phone times ('' to skip)")
+    ap.add_argument("--realdata", default=str(SHARED / "realdata"),
+                    help="../shared/realdata ('' to skip)")
+    ap.add_argument("--n", type=int, default=None, help="only the first N corpus utterances")
+    ap.add_argument("--no-refine", action="store_true", help="without the spectral-change pass")
+    ap.add_argument("--fit-confidence", action="store_true",
+                    help="fit the confidence model on the corpus and print its constants")
+    ap.add_argument("--witness", action="store_true",
+                    help="also measure the video witness on the corpus (needs <id>.markers.csv)")
     ap.add_argument("--json", action="store_true", help="print the summaries as JSON")
     ap.add_argument("-v", "--verbose", action="store_true", help="one line per utterance")
     args = ap.parse_args(argv)
-    opt = AlignOptions() if args.offset is None else AlignOptions(frame_offset=args.offset / 1000)
+    opt = AlignOptions(refine=RefineOptions(enabled=not args.no_refine))
+    runs: list[tuple[str, list[Item]]] = []
+    if args.corpus and (Path(args.corpus) / "corpus.json").is_file():
+        runs.append((Path(args.corpus).name, corpus_items(Path(args.corpus), args.n)))
+    rd = Path(args.realdata) if args.realdata else None
+    if rd and (rd / "emuR_ae_demo").is_dir():
+        runs.append(("emuR ae (hand labels)", emur_items(rd / "emuR_ae_demo")))
+    if rd and (rd / "mocha_timit_fsew0_001" / "fsew0_001.lab").is_file():
+        runs.append(("MOCHA fsew0_001 (.lab)", mocha_items(rd / "mocha_timit_fsew0_001")))
+    if rd and (rd / "haskins_ieee_examples").is_dir():
+        runs.append(("Haskins IEEE (2 speakers)", haskins_items(rd / "haskins_ieee_examples")))
     results = {}
-    runs = []
-    if args.corpus:
-        runs.append(("corpus", Path(args.corpus), corpus_items, "phones", "xsampa"))
-    if args.emur and Path(args.emur).is_dir():
-        runs.append(("emur", Path(args.emur), emur_items, "Phonetic", "sampa"))
-    for key, folder, items_fn, tier, alphabet in runs:
-        t = time.time()
-        score, failed = evaluate(items_fn(folder, args.n), tier, alphabet, opt, args.verbose)
-        results[key] = dict(score.summary(), folder=str(folder), failed=failed,
-                            seconds=round(time.time() - t, 1))
+    for name, items in runs:
+        res = evaluate(items, opt, args.verbose, keep_features=args.fit_confidence)
+        results[name] = summary(res)
         if not args.json:
-            print(_line(str(folder), score, failed, time.time() - t))
-            for f in failed:
-                print("  failed:", f)
+            _print(name, results[name])
+        if args.fit_confidence and name == runs[0][0]:
+            fit_confidence(res)
+    if args.witness and args.corpus:
+        results["witness"] = witness(Path(args.corpus), args.n, opt)
+        if not args.json:
+            print("video witness:", json.dumps(results["witness"]))
     if args.json:
         print(json.dumps(results, indent=2))
     return 0

@@ -10,10 +10,18 @@ Targets (issue 4): median <= 0.3 px, p99 <= 1.5 px, recall 100 %, false flags <=
 
     .venv/bin/python benchmarks/eval_tracking.py [--corpus DIR] [--ids A_s1_0000 ...] [--limit N]
         [--textgrid] [--json OUT.json]
+
+With `--conditions [NAME ...]` it renders the project's own test conditions instead
+(core/demo/conditions.py: geometry, skin and lips, gain, resolution, marker size, teeth, blur,
+codecs, head motion, fingers, highlights; `--seeds K` clips each) and prints, per condition, the
+issue-9 figures: median error, worst per-clip p99, share of frames > 3 px off that are in the
+review queue, confident-wrong points (auto, > 3 px off), clean frames (all <= 1 px) in the
+queue, and tracking time over decoding time of the same files (whole runs, one thread).
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -25,7 +33,8 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from core.model import MARKERS  # noqa: E402
+from core.errors import BadInput  # noqa: E402
+from core.model import MARKERS, PointStatus  # noqa: E402
 from core.tracking import track_video  # noqa: E402
 from core.tracking.qc import flagged_frames  # noqa: E402
 
@@ -41,15 +50,20 @@ def read_truth(csv_path: Path) -> np.ndarray:
     return data[:, 2:2 + 2 * len(MARKERS)].reshape(-1, len(MARKERS), 2)
 
 
-def evaluate_video(video: Path, alignment=None) -> dict:
-    """Track one video and score it against `<id>.markers.csv` and `<id>.events.json`."""
+def evaluate_video(video: Path, alignment=None, truth=None, events=None) -> dict:
+    """Track one video and score it against `<id>.markers.csv` and `<id>.events.json`
+    (or the given truth and events)."""
     vid = video.stem
-    truth = read_truth(video.with_name(vid + ".markers.csv"))
-    events_path = video.with_name(vid + ".events.json")
-    events = json.loads(events_path.read_text()) if events_path.exists() else {}
+    if truth is None:
+        truth = read_truth(video.with_name(vid + ".markers.csv"))
+        events_path = video.with_name(vid + ".events.json")
+        events = json.loads(events_path.read_text()) if events_path.exists() else {}
+    events = events or {}
+    c0 = time.process_time()
     t0 = time.perf_counter()
     res = track_video(video, alignment=alignment)
     secs = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     tr = res.track
     n = min(tr.n_frames, len(truth))
     err = np.hypot(*(tr.xy[:n] - truth[:n]).transpose(2, 0, 1))          # (n, 6)
@@ -69,8 +83,19 @@ def evaluate_video(video: Path, alignment=None) -> dict:
                     "max_err_px": float(err[frames, m].max()) if frames else 0.0,
                     "status": sorted({int(tr.status[f, m]) for f in frames})})
     finite = err[np.isfinite(err)]
+    auto = tr.status[:n] == PointStatus.AUTO
+    covered = np.zeros(err.shape, bool)                # points under a finger (unobservable)
+    for ev in events.get("occlusions", []):
+        fr = [f for f in ev["frames"] if f < n]
+        covered[fr, MARKERS.index(ev["marker"])] = True
+    seen_err = err[~covered]
+    open_good = good & ~covered.any(axis=1)
     return {
-        "id": vid, "frames": int(n), "seconds": round(secs, 3),
+        "p99_visible_px": float(np.percentile(seen_err, 99)) if seen_err.size else float("nan"),
+        "good_visible": int(open_good.sum()), "good_visible_flagged":
+            int((open_good & flagged).sum()),
+        "confident_wrong": int((auto & (err > 3.0)).sum()),
+        "id": vid, "frames": int(n), "seconds": round(secs, 3), "cpu_seconds": cpu,
         "median_px": float(np.median(err)), "p99_px": float(np.percentile(err, 99)),
         "max_px": float(err.max()), "no_position": int((~np.isfinite(err)).sum()),
         "max_finite_px": float(finite.max()) if len(finite) else float("nan"),
@@ -160,6 +185,83 @@ def print_table(rows: list[dict], tot: dict, out=sys.stdout) -> None:
           file=out)
 
 
+def decode_seconds(video: Path) -> float:
+    """CPU time to decode every frame of a video (the tracker's own reader, luma), whole run."""
+    from core.tracking.video import VideoReader
+    t0 = time.process_time()
+    with VideoReader(video, cache_size=0, luma=True) as r:
+        for _ in r.iter_frames():
+            pass
+    return time.process_time() - t0
+
+
+CONDITION_TARGETS = {"median_px": 0.15, "p99_clip_px": 1.0, "queue_recall": 1.0,
+                     "confident_wrong": 0, "clean_flagged": 0.02, "time_ratio_720p": 1.5}
+
+
+def evaluate_conditions(names: list[str] | None, seeds: int, out_dir: Path,
+                        n_frames: int | None = None) -> list[dict]:
+    """One row of figures per condition (clips rendered into out_dir)."""
+    from core.demo.conditions import CONDITIONS, make_clip
+    conds = [c for c in CONDITIONS if not names or c.name in names]
+    table = []
+    for c in conds:
+        rows, dec, refused = [], 0.0, []
+        for k in range(seeds):
+            cc = dataclasses.replace(c, seed=c.seed + k)
+            video, xy, events = make_clip(cc, out_dir / f"{c.name}-{k}", n_frames)
+            try:
+                rows.append(evaluate_video(video, truth=xy, events=events))
+            except BadInput as exc:               # refused (exit 2): nothing invented
+                refused.append(str(exc).split(":")[1].strip()[:60])
+                continue
+            dec += decode_seconds(video)
+            print(f"\r{c.name} {k + 1}/{seeds}", end="", file=sys.stderr)
+        if not rows:
+            table.append({"condition": c.name, "refused": refused})
+            continue
+        tot = totals(rows)
+        trk = sum(r["cpu_seconds"] for r in rows)
+        table.append({
+            "condition": c.name, "size": f"{c.size[0]}x{c.size[1]}", "codec": c.codec,
+            "clips": len(rows), "frames": tot["frames"], "median_px": tot["median_px"],
+            "p99_clip_px": max(r["p99_px"] for r in rows),
+            "p99_clip_visible_px": max(r["p99_visible_px"] for r in rows),
+            "clean_visible_flagged": (sum(r["good_visible_flagged"] for r in rows)
+                                      / max(1, sum(r["good_visible"] for r in rows))),
+            "bad_frames": tot["bad_frames"], "queue_recall": tot["recall"],
+            "confident_wrong": sum(r["confident_wrong"] for r in rows),
+            "clean_frames": tot["good_frames"], "clean_flagged": tot["false_flag_rate"],
+            "track_s": round(trk, 2), "decode_s": round(dec, 2),
+            "time_ratio": round(trk / dec, 2) if dec else float("nan"), "refused": refused,
+            "flags": {k: sum(r["flags"].get(k, 0) for r in rows)
+                      for k in sorted({f for r in rows for f in r["flags"]})}})
+    print(file=sys.stderr)
+    return table
+
+
+def print_conditions(table: list[dict], out=sys.stdout) -> None:
+    """The per-condition table, with each figure's target."""
+    print(f"{'condition':<17}{'size':>10}{'codec':>6}{'frames':>7}{'median':>8}{'p99max':>8}"
+          f"{'(seen)':>7}{'>3px':>6}{'queued':>8}{'conf-wrong':>11}{'clean':>7}{'flagged':>8}"
+          f"{'(seen)':>7}{'t/dec':>7}", file=out)
+    for r in table:
+        if "frames" not in r:
+            print(f"{r['condition']:<17} refused: {'; '.join(r['refused'])}", file=out)
+            continue
+        print(f"{r['condition']:<17}{r['size']:>10}{r['codec']:>6}{r['frames']:>7}"
+              f"{r['median_px']:>8.3f}{r['p99_clip_px']:>8.2f}{r['p99_clip_visible_px']:>7.2f}"
+              f"{r['bad_frames']:>6}{100 * r['queue_recall']:>7.1f}%{r['confident_wrong']:>11}"
+              f"{r['clean_frames']:>7}{100 * r['clean_flagged']:>7.1f}%"
+              f"{100 * r['clean_visible_flagged']:>6.1f}%{r['time_ratio']:>7.2f}"
+              f"{'  refused ' + str(len(r['refused'])) if r['refused'] else ''}", file=out)
+    t = CONDITION_TARGETS
+    print(f"targets: median <= {t['median_px']} px, p99 per clip <= {t['p99_clip_px']} px, "
+          f"queued 100 %, confident-wrong 0, clean flagged <= {100 * t['clean_flagged']:.0f} %,"
+          f" time <= {t['time_ratio_720p']}x decode at 720p (CPU time, whole runs); (seen): without the points under "
+          "a finger / the frames with one", file=out)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--corpus", type=Path, default=DEFAULT_CORPUS)
@@ -167,7 +269,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--textgrid", action="store_true", help="also check bilabial closures")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--conditions", nargs="*", default=None,
+                    help="render and score the test conditions (all, or the named ones)")
+    ap.add_argument("--seeds", type=int, default=2, help="clips per condition")
+    ap.add_argument("--frames", type=int, default=None, help="frames per clip (default: whole)")
     a = ap.parse_args(argv)
+    if a.conditions is not None:
+        import tempfile
+        with tempfile.TemporaryDirectory(prefix="vl-conditions-") as tmp:
+            table = evaluate_conditions(a.conditions, a.seeds, Path(tmp), a.frames)
+        print_conditions(table)
+        if a.json:
+            a.json.write_text(json.dumps(table, indent=1))
+        return 0
     found = sorted(p for p in a.corpus.iterdir() if p.suffix.lower() in VIDEO_EXT
                    and p.with_name(p.stem + ".markers.csv").exists()) if a.corpus.is_dir() else []
     videos = [p for p in found if p.stem in set(a.ids)] if a.ids else found

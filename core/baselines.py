@@ -14,6 +14,7 @@ import numpy as np
 
 from .errors import BadInput
 from .model import N_POINTS, FeatureTrack, Interval, Utterance, VisemeDB
+from .synthesis import DEFAULT_BETA
 
 
 # ---------------------------------------------------------------------------------------------
@@ -82,7 +83,7 @@ class StaticViseme:
             out[i] = self.value(c)[:, None]
         return out
 
-    def synthesise_track(self, phones: Sequence[Interval], rate: float = 25.0, beta: float = 0.5,
+    def synthesise_track(self, phones: Sequence[Interval], rate: float = 25.0, beta: float = DEFAULT_BETA,
                          times: np.ndarray | None = None) -> FeatureTrack:
         """Piecewise-constant track: each phone's value over the whole phone (beta is unused)."""
         phones = list(phones)

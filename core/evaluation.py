@@ -9,7 +9,9 @@ import numpy as np
 
 from .errors import BadInput
 from .jobs import Job
+from .jsonvalues import plain_finite as _clean
 from .model import SILENCE, FeatureTrack, Interval, Utterance
+from .synthesis import DEFAULT_BETA
 
 GRID_STEP = 0.0024
 """Spacing (s) of the common evaluation grid."""
@@ -116,16 +118,6 @@ def score_tracks(synth: FeatureTrack, measured: FeatureTrack, start: float | Non
 # ---------------------------------------------------------------------------------------------
 # result over many utterances
 
-def _clean(x):
-    """Plain JSON value: NaN/inf → None, numpy scalars → Python numbers."""
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return x if math.isfinite(x) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    return x
-
-
 def _nanmean(a: np.ndarray) -> float:
     a = np.asarray(a, dtype=np.float64)
     ok = np.isfinite(a)
@@ -145,7 +137,7 @@ class EvaluationResult:
     channels: tuple[str, ...]
     utterances: list[str]
     scores: dict[str, np.ndarray]            # metric → (U, C); "n" → (U, C) grid points scored
-    beta: float = 0.5
+    beta: float = DEFAULT_BETA
     step: float = GRID_STEP
     skipped: list[str] = field(default_factory=list)   # utterances without alignment or features
     label: str = ""
@@ -202,7 +194,7 @@ class EvaluationResult:
                 "skipped": list(self.skipped)}
 
 
-def synthesise_any(predictor, phones: Sequence[Interval], rate: float = 25.0, beta: float = 0.5,
+def synthesise_any(predictor, phones: Sequence[Interval], rate: float = 25.0, beta: float = DEFAULT_BETA,
                    times: np.ndarray | None = None) -> FeatureTrack:
     """Synthesise through the predictor's own path if it has one (static viseme), else the blend."""
     own = getattr(predictor, "synthesise_track", None)
@@ -212,7 +204,7 @@ def synthesise_any(predictor, phones: Sequence[Interval], rate: float = 25.0, be
     return synthesise(predictor, list(phones), rate=rate, beta=beta, times=times)
 
 
-def score_utterance(predictor, u: Utterance, beta: float = 0.5, step: float = GRID_STEP
+def score_utterance(predictor, u: Utterance, beta: float = DEFAULT_BETA, step: float = GRID_STEP
                     ) -> dict[str, np.ndarray] | None:
     """Scores per channel of one utterance ({metric: (C,)}), or None without phones/features."""
     al, feat = u.alignment, u.features
@@ -241,7 +233,7 @@ def collect(channels: Sequence[str], scored: Sequence[tuple[str, dict | None]], 
                             label=label)
 
 
-def evaluate(predictor, utterances: Iterable[Utterance], beta: float = 0.5,
+def evaluate(predictor, utterances: Iterable[Utterance], beta: float = DEFAULT_BETA,
              step: float = GRID_STEP, label: str = "", job: Job | None = None) -> EvaluationResult:
     """Synthesise every utterance from its phones and score it against its measured track.
 
@@ -271,13 +263,16 @@ class Normalisation:
     face_channel: str | None
     reference_size: float
     fallbacks: list[str] = field(default_factory=list)   # ids without a usable leading silence
+    reference_ids: list[str] | None = None   # whose median face size is the reference
 
     def as_dict(self) -> dict:
         return {"channels": list(self.channels), "face_channel": self.face_channel,
                 "reference_size": _clean(self.reference_size),
                 "rest": {k: [_clean(x) for x in v] for k, v in self.rest.items()},
                 "scale": {k: _clean(v) for k, v in self.scale.items()},
-                "fallbacks": list(self.fallbacks)}
+                "fallbacks": list(self.fallbacks),
+                "reference": "all utterances" if self.reference_ids is None else
+                f"{len(self.reference_ids)} training utterances"}
 
 
 def _rest_pose(u: Utterance) -> tuple[np.ndarray, bool]:
@@ -293,13 +288,17 @@ def _rest_pose(u: Utterance) -> tuple[np.ndarray, bool]:
         return np.nanmean(feat.values, axis=0), True
 
 
-def normalise_utterances(utterances: Sequence[Utterance], face_channel: str | None = "chin_y"
+def normalise_utterances(utterances: Sequence[Utterance], face_channel: str | None = "chin_y",
+                         reference_ids: Sequence[str] | None = None
                          ) -> tuple[list[Utterance], Normalisation]:
     """Copies with each utterance's rest pose subtracted and scaled to a common face size.
 
-    The face size is the rest value of `face_channel` (nose→chin distance for the marker
-    channels); each utterance is scaled by median-size / its-size, so values stay in pixels
-    of a typical face. Channels without a face measure (EMA) are only shifted.
+    This is the rest-pose protocol: every utterance (a test one too) uses its own leading
+    silence. The face size is the rest value of `face_channel` (nose→chin distance for the
+    marker channels); each utterance is scaled by reference / its-size, the reference being the
+    median size of the `reference_ids` (give the training utterances: no test utterance then
+    shapes it; all utterances when None), so values stay in pixels of a typical training face.
+    Channels without a face measure (EMA) are only shifted.
     """
     out: list[Utterance] = []
     rests: dict[str, np.ndarray] = {}
@@ -319,7 +318,8 @@ def normalise_utterances(utterances: Sequence[Utterance], face_channel: str | No
         ci = chans.index(use_face)
         sizes = {k: abs(float(r[ci])) for k, r in rests.items()
                  if np.isfinite(r[ci]) and r[ci] != 0}
-    ref = float(np.median(list(sizes.values()))) if sizes else 1.0
+    ref_sizes = [v for k, v in sizes.items() if reference_ids is None or k in set(reference_ids)]
+    ref = float(np.median(ref_sizes)) if ref_sizes else 1.0
     scale: dict[str, float] = {}
     for u in utterances:
         uid = u.recording.id
@@ -335,5 +335,6 @@ def normalise_utterances(utterances: Sequence[Utterance], face_channel: str | No
         nf = FeatureTrack(tuple(chans), feat.times.copy(), vals)
         out.append(Utterance(u.recording, u.alignment, u.markers, nf))
     info = Normalisation(tuple(chans), {k: [float(x) for x in v] for k, v in rests.items()},
-                         scale, use_face, ref, fallbacks)
+                         scale, use_face, ref, fallbacks,
+                         None if reference_ids is None else sorted(reference_ids))
     return out, info

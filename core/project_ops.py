@@ -9,7 +9,7 @@ from typing import Sequence
 from .errors import BadInput
 from .importers.corpus import read_corpus
 from .jobs import Job
-from .model import Utterance
+from .model import SILENCE, Utterance
 from .visemes import BuildReport, coverage
 from .visemes import build_database as _build_db
 
@@ -87,7 +87,41 @@ def import_corpus(project, folder: str | Path, job: Job | None = None, phone_tie
     read = read_corpus(folder, phone_tier=phone_tier, strict=True, job=job, alphabet=alphabet)
     t1 = time.perf_counter()
     replaced = import_utterances(project, read.utterances, folder, replace_existing, job)
-    t2 = time.perf_counter()
+    return _report(folder, read, replaced, t1 - t0, time.perf_counter() - t1)
+
+
+def import_corpus_to(path: str | Path, folder: str | Path, job: Job | None = None,
+                     phone_tier: str = "phones", replace_existing: bool = False,
+                     alphabet: str = "xsampa") -> ImportReport:
+    """import_corpus into the project file at `path`, made if it does not exist.
+
+    A new project appears only once its first import is written (an interrupted or refused
+    first import leaves no file). When another process makes the project meanwhile, this import
+    is added to that one; when it keeps the project busy too long, ProjectError says so.
+    """
+    from .store import Project, ProjectExists
+    job = job or Job()
+    path, folder = Path(path), Path(folder)
+    t0 = time.perf_counter()
+    read = read_corpus(folder, phone_tier=phone_tier, strict=True, job=job, alphabet=alphabet)
+    t1 = time.perf_counter()
+    replaced = None
+    if not path.exists():
+        try:
+            with Project.creating(path) as project:
+                replaced = import_utterances(project, read.utterances, folder, replace_existing,
+                                             job)
+        except ProjectExists:
+            replaced = None           # made by another import meanwhile: add to it below
+    if replaced is None:
+        with Project.open(path) as project:
+            project.verify()      # never add to a project with damaged rows
+            replaced = import_utterances(project, read.utterances, folder, replace_existing, job)
+    return _report(folder, read, replaced, t1 - t0, time.perf_counter() - t1)
+
+
+def _report(folder: Path, read, replaced: list[str], read_s: float, write_s: float
+            ) -> ImportReport:
     us = read.utterances
     return ImportReport(
         folder=str(folder), n_utterances=len(us),
@@ -96,12 +130,13 @@ def import_corpus(project, folder: str | Path, job: Job | None = None, phone_tie
         n_with_markers=sum(u.markers is not None for u in us),
         n_with_video=sum(u.recording.video is not None for u in us),
         n_with_audio=sum(u.recording.audio is not None for u in us),
-        replaced=replaced, problems=list(read.problems), read_seconds=t1 - t0, write_seconds=t2 - t1)
+        replaced=replaced, problems=list(read.problems), read_seconds=read_s, write_seconds=write_s)
 
 
 def build_database(project, channels: Sequence[str] | None = None, job: Job | None = None
                    ) -> BuildReport:
     """Build the dynamic-viseme database from every utterance of the project and store it."""
+    data_version = project.versions()["data"]        # before reading: a later edit makes it stale
     utts = list(project.utterances())
     if not utts:
         raise BadInput("the project has no utterances", file=str(project.path),
@@ -113,13 +148,14 @@ def build_database(project, channels: Sequence[str] | None = None, job: Job | No
                        f"{report.skipped_past_end} past the end, "
                        f"{len(report.utterances_without_data)} utterances without alignment or "
                        "features)", file=str(project.path))
-    project.save_viseme_db(db, report.as_dict())
+    project.save_viseme_db(db, report.as_dict(), data_version=data_version)
     return report
 
 
 def project_info(project) -> dict:
     """Counts of utterances, phones, trivisemes and channels, and the database's coverage."""
     from .phonetics import Inventory
+    from .staleness import staleness
     recs = project.recordings()
     n_phones = 0
     n_aligned = 0
@@ -142,10 +178,15 @@ def project_info(project) -> dict:
         "sources": sorted({r.source or "?" for r in recs}),
         "missing_media": [list(m) for m in project.missing_media()],
         "coverage": None,
+        "stale": staleness(project).as_dict(),
     }
     if db is not None:
-        cov = coverage(db, Inventory.default().phones)
+        inventory = Inventory.default().phones
+        cov = coverage(db, inventory)
         info["coverage"] = cov.as_dict()
-        info["n_distinct_phones"] = len(cov.phone_counts)
+        # phones are speech sounds: silence is counted apart, as the GUI's database panel does
+        info["n_distinct_phones"] = len([p for p in cov.phone_counts if p != SILENCE])
+        info["n_inventory_phones"] = len([p for p in set(inventory) if p != SILENCE])
+        info["silence_tokens"] = int(cov.phone_counts.get(SILENCE, 0))
         info["n_distinct_triphones"] = len(cov.triphone_counts)
     return info

@@ -38,11 +38,18 @@ class Segment:
     values: np.ndarray               # (C, n_points)
 
 
-def check_beta(beta: float) -> float:
-    """β as a float, or BadInput when outside (0, 0.5]."""
-    b = float(beta)
-    if not (math.isfinite(b) and 0.0 < b <= 0.5):
-        raise BadInput(f"blend ramp β must be in (0, 0.5], got {beta!r}", where="beta")
+MAX_BETA = 0.5
+"""Widest blend ramp: half the phone on each side."""
+
+
+def check_beta(beta: float, name: str = "blend ramp β") -> float:
+    """β as a float, or BadInput when outside (0, MAX_BETA] (the one check of β)."""
+    try:
+        b = float(beta)
+    except (TypeError, ValueError):
+        b = float("nan")
+    if not (math.isfinite(b) and 0.0 < b <= MAX_BETA):
+        raise BadInput(f"{name} must be in (0, {MAX_BETA:g}], got {beta!r}", where="beta")
     return b
 
 
@@ -107,11 +114,29 @@ def segments(predictor: Predictor, phones: Sequence[Interval]) -> list[Segment]:
 
 def synthesise(predictor: Predictor, phones: list[Interval], rate: float = 25.0,
                beta: float = DEFAULT_BETA, times: np.ndarray | None = None) -> FeatureTrack:
-    """Blend the stretched visemes into a track at `rate` Hz (or at the given `times`)."""
+    """Blend the stretched visemes into a track at `rate` Hz (or at the given `times`).
+
+    A predictor with its own synthesis path (`synthesise_track`: the static viseme, the window
+    and triviseme forests) is asked to use it.
+    """
     beta = check_beta(beta)
+    own = getattr(predictor, "synthesise_track", None)
+    if callable(own):
+        return own(list(phones), rate=rate, beta=beta, times=times)
     _check_phones(phones)
     tps = make_triphones(list(phones))
     traj = np.asarray(predictor.predict([tp.labels for tp in tps]), dtype=np.float64)  # (K, C, n)
+    return blend(traj, tuple(predictor.channels), phones, rate, beta, times)
+
+
+def blend(traj: np.ndarray, channels: tuple[str, ...], phones: Sequence[Interval],
+          rate: float = 25.0, beta: float = DEFAULT_BETA, times: np.ndarray | None = None
+          ) -> FeatureTrack:
+    """The overlapping blend of per-phone visemes traj (K, C, n), each stretched over its
+    triphone's segment, at `rate` Hz or at `times`."""
+    beta = check_beta(beta)
+    _check_phones(phones)
+    tps = make_triphones(list(phones))
     K, C, npts = traj.shape
     t = _grid(phones, rate) if times is None else np.asarray(times, dtype=np.float64).ravel()
     starts = np.array([p.start for p in phones], dtype=np.float64)
@@ -136,4 +161,4 @@ def synthesise(predictor: Predictor, phones: list[Interval], rate: float = 25.0,
     out = c[:, None] * value(k)
     out += r[:, None] * value(np.maximum(k - 1, 0))
     out += l[:, None] * value(np.minimum(k + 1, K - 1))
-    return FeatureTrack(tuple(predictor.channels), t, out)
+    return FeatureTrack(tuple(channels), t, out)

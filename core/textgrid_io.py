@@ -1,6 +1,7 @@
 """The praatio facade: read, validate and write Praat TextGrids (the only module importing praatio)."""
 from __future__ import annotations
 
+import math
 import os
 import re
 import tempfile
@@ -12,6 +13,7 @@ from typing import Literal
 from praatio.utilities import errors as _perrors
 from praatio.utilities import textgrid_io as _ptg
 
+from .checks import label_problem, short, strict_float, time_problem
 from .errors import BadInput
 from .model import SILENCE, Alignment, Interval, Tier
 from .phonetics import (ALPHABETS, Inventory, convert_intervals_report, guess_alphabet,
@@ -24,6 +26,8 @@ _SHORT_TIER = re.compile(r'^"(IntervalTier|TextTier)"[ \t]*\n[ \t]*"(?:[^"]|"")*
                          r"\s*(\S+)\s*\n\s*(\S+)\s*\n\s*(\d+)[ \t]*$", re.M)
 _EXPONENT = re.compile(r"^([ \t]*(?:(?:xmin|xmax|number) ?= ?)?)(-?\d+(?:\.\d*)?[eE][-+]?\d+)(?=[ \t]*$)",
                        re.M)                   # Praat may write 1e-05; praatio reads only decimals
+MAX_LINE_BYTES = 1 << 20
+_LONG_LINE = re.compile(rb"[^\n]{%d}" % MAX_LINE_BYTES)
 _NEGATIVE = re.compile(r"^[ \t]*(xmin|xmax|number) ?= ?(-\S+)", re.M)
 
 
@@ -144,6 +148,80 @@ def _long_failure_place(text: str) -> str | None:
     return None
 
 
+def _decimal(m: re.Match) -> str:
+    """An exponent number as the plain decimal praatio reads (inf / 0 when out of range)."""
+    v = float(m.group(2))
+    if not math.isfinite(v) or (v != 0.0 and not 1e-300 < abs(v) < 1e300):
+        return m.group(1) + ("inf" if abs(v) >= 1 else "0")
+    return m.group(1) + format(Decimal(m.group(2)), "f")
+
+
+_NUMBER_KEYS = ("xmin", "xmax", "number", "time")
+
+
+def _check_numbers(text: str, fmt: str, path: str) -> None:
+    """BadInput naming the line of the first number that is not plain decimal (1_0, ١٢, 0x1)."""
+    inside = False
+    for n, line in enumerate(text.split("\n"), 1):
+        q = line.count('"')
+        if inside or q:
+            inside = (q % 2 == 0) if inside else (q % 2 == 1)
+            continue
+        s = line.strip()
+        if "=" in s:
+            key, value = (x.strip() for x in s.split("=", 1))
+            if key not in _NUMBER_KEYS and not (fmt == "long" and key.endswith("size")):
+                continue
+        elif fmt == "short" and s and s not in ("<exists>", "<absent>"):
+            key, value = "value", s
+        else:
+            continue
+        try:
+            v = strict_float(value)
+        except ValueError:
+            raise BadInput(f"{key} {short(value)} is not a plain decimal number", file=path,
+                           where=_place(text, n, fmt)) from None
+        why = time_problem(abs(v)) if fmt == "short" and key == "value" else time_problem(v)
+        if why is not None and not (math.isfinite(v) and v < 0):   # negatives: said below
+            if fmt == "short" and math.isfinite(v):
+                continue                                # counts, too: checked once parsed
+            raise BadInput(f"{key} = {short(value)}: {why}", file=path, where=_place(text, n, fmt),
+                           hint="times must be finite seconds; was the file edited by hand?")
+
+
+def _place(text: str, line: int, fmt: str) -> str:
+    """'tier NAME, interval I (line N)' for a line of a long-format TextGrid ('line N' else)."""
+    if fmt != "long":
+        return f"line {line}"
+    pos = sum(len(x) + 1 for x in text.split("\n", line - 1)[:line - 1])
+    tier, entry = None, None
+    for m in _HEADS.finditer(text, 0, pos):
+        if m.group(1) == "item" and m.group(2):
+            name = re.search(r'^\s*name ?= ?"(.*)"\s*$', text[m.end():pos], re.M)
+            tier, entry = (name.group(1) if name else f"#{m.group(2)}"), None
+        elif m.group(1) != "item":
+            entry = f"{m.group(1)[:-1]} {m.group(2)}"
+    parts = [f"tier {tier!r}" if tier else None, entry, f"line {line}"]
+    return ", ".join(p for p in parts if p)
+
+
+def _check_times(grid: "Grid", path: str) -> None:
+    """BadInput naming tier and interval of the first non-finite, negative or absurd time."""
+    for what, v in (("xmin", grid.xmin), ("xmax", grid.xmax)):
+        if (why := time_problem(v)) is not None:
+            raise BadInput(f"the TextGrid {what}: {why}", file=path)
+    for t in grid.tiers:
+        for what, v in (("xmin", t.xmin), ("xmax", t.xmax)):
+            if (why := time_problem(v)) is not None:
+                raise BadInput(f"{why} (the tier's {what})", file=path, where=f"tier {t.name!r}")
+        kind = "interval" if t.kind == "interval" else "point"
+        for i, entry in enumerate(t.entries, 1):
+            for v in entry[:-1]:
+                if (why := time_problem(v)) is not None:
+                    raise BadInput(why, file=path, where=f"tier {t.name!r}, {kind} {i}",
+                                   hint="times must be finite seconds; was the file edited by hand?")
+
+
 def _to_float(value, what: str, path: str) -> float:
     try:
         return float(value) + 0.0          # + 0.0 turns "-0" into 0.0
@@ -158,10 +236,16 @@ def read_textgrid(path) -> Grid:
         data = Path(path).read_bytes()
     except OSError as e:
         raise BadInput(f"cannot read the file: {e.strerror or e}", file=path) from None
+    if (m := _LONG_LINE.search(data)) is not None:
+        line = data.count(b"\n", 0, m.start()) + 1
+        raise BadInput(f"a line over {MAX_LINE_BYTES >> 20} MB long, too long for a "
+                       "TextGrid (a label of that size is not a phone)", file=path,
+                       where=f"line {line}", hint="is this file a TextGrid?")
     text, enc = _decode(data, path)
     text = text.replace("\r\n", "\n").replace("\r", "\n")
     fmt = _check_header(text, path)
-    text = _EXPONENT.sub(lambda m: m.group(1) + format(Decimal(m.group(2)), "f"), text)
+    _check_numbers(text, fmt, path)
+    text = _EXPONENT.sub(_decimal, text)
     if fmt == "long":
         for m in _NEGATIVE.finditer(text):
             if _to_float(m.group(2), m.group(1), path) != 0.0:
@@ -205,6 +289,7 @@ def read_textgrid(path) -> Grid:
                        file=path, hint="the file is truncated or damaged")
     if not grid.tiers:
         raise BadInput("the TextGrid has no tiers", file=path)
+    _check_times(grid, path)
     return grid
 
 
@@ -274,6 +359,15 @@ def _structure(entries, xmin: float, xmax: float, file, tier) -> list[Problem]:
     if not entries:
         add(None, "empty", "the phone tier has no intervals")
         return out
+    for i, (s, e, lab) in enumerate(entries, 1):
+        why = time_problem(s) or time_problem(e)
+        if why is not None:
+            add(None, "time", f"interval {i} ({short(lab.strip())}): {why}")
+    for what, v in (("start", xmin), ("end", xmax)):
+        if (why := time_problem(v)) is not None:
+            add(None, "time", f"the TextGrid {what}: {why}")
+    if out:
+        return out           # order and coverage mean nothing with such times
     for i, (s, e, lab) in enumerate(entries):
         lab = lab.strip()
         if e - s < -_EPS:
@@ -338,6 +432,9 @@ def validate_alignment(alignment: Alignment, file=None, track_end: float | None 
     out = _structure(entries, alignment.xmin, alignment.xmax, file, tier)
     for p in alignment.phones:
         if p.label not in inv:
+            if (why := label_problem(p.label)) is not None:
+                out.append(Problem(file, tier, p.start, "unknown_label", why))
+                continue
             near = inv.nearest(p.label)
             hint = f" (nearest known label: {near!r})" if near else ""
             out.append(Problem(file, tier, p.start, "unknown_label",
@@ -361,18 +458,20 @@ def validate_textgrid(path, phone_tier: str = "phones", alphabet: str = "xsampa"
         kind = "alphabet"
         alpha = _alphabet(alphabet, tier)
     except BadInput as e:
-        msg = e.message + (f" (hint: {e.hint})" if e.hint else "")
+        msg = (f"{e.where}: " if e.where else "") + e.message + (f" (hint: {e.hint})" if e.hint else "")
         return [Problem(file, phone_tier if kind != "unreadable" else None, None, kind, msg)]
     out = _structure(tier.entries, grid.xmin, grid.xmax, file, tier.name)
     phones, issues = convert_intervals_report(tier.entries, alpha, inventory)
     name = ALPHABET_NAMES[alpha]
-    looks_ipa = alpha != "ipa" and any(ord(c) > 127 for i in issues for c in i.label)
+    looks_ipa = alpha != "ipa" and any(not i.label.isascii() for i in issues)
     for n, i in enumerate(issues):
         hint = f" ({i.hint})" if i.hint else ""
         if looks_ipa and n == 0:
             hint += " (the labels look like IPA: choose the alphabet ipa, --alphabet ipa)"
+        what = i.message if label_problem(i.label) else \
+            f"unknown {name} phone label {short(i.label)}"
         out.append(Problem(file, tier.name, i.start, "unknown_label",
-                           f"unknown {name} phone label {i.label!r} at {i.start:.3f}-{i.end:.3f} s{hint}"))
+                           f"{what} at {i.start:.3f}-{i.end:.3f} s{hint}"))
     out += _timing(phones, file, tier.name, track_end, min_duration, max_duration, end_tolerance)
     return _sorted(out)
 

@@ -18,6 +18,8 @@ MEASURED = "#e8eaed"
 SYNTH = "#4da3ff"
 PIECE = "#ff6b6b"
 PIECE_HI = "#ffd166"
+CURSOR = "#3ddc97"
+"""The time cursor: its own colour, apart from the measured (light grey) and synthesised curves."""
 BOUNDARY = "#3f9c5f"
 PHONE_TEXT = "#7fd39a"
 MUTED = "#8a8f98"
@@ -89,10 +91,10 @@ class FitPlot(QWidget):
         self._strip_lines: list[pg.InfiniteLine] = []
         self._highlight = -1
         self.cursor = pg.InfiniteLine(pos=0.0, angle=90, movable=True,
-                                      pen=pg.mkPen("#ffffff", width=1.2),
+                                      pen=pg.mkPen(CURSOR, width=1.4),
                                       hoverPen=pg.mkPen(PIECE_HI, width=2))
         self.cursor.setZValue(10)
-        self.strip_cursor = pg.InfiniteLine(pos=0.0, angle=90, pen=pg.mkPen("#ffffff", width=1.2))
+        self.strip_cursor = pg.InfiniteLine(pos=0.0, angle=90, pen=pg.mkPen(CURSOR, width=1.4))
         p.addItem(self.cursor)
         s.addItem(self.strip_cursor)
         self.cursor.sigDragged.connect(self._cursor_dragged)

@@ -18,6 +18,17 @@ class FlagRow:
     reasons: tuple[str, ...]
 
 
+def reason_text(reasons) -> str:
+    """The reasons as the list shows them, one a line, words spaced ("extra detection"); a
+    marker's reasons ("top: jump, occlusion") follow its name, indented, one a line."""
+    lines = []
+    for r in reasons:
+        who, sep, what = r.replace("_", " ").rpartition(": ")
+        items = what.split(", ")
+        lines += ([f"{who}:"] + [f"  {m}" for m in items]) if sep else items
+    return "\n".join(lines) or "flagged"
+
+
 class FlagList(QTreeWidget):
     """Rows of flagged frames (frame, time, markers, reasons); owns no data (set_rows)."""
 
@@ -28,13 +39,15 @@ class FlagList(QTreeWidget):
         self.setColumnCount(4)
         self.setHeaderLabels(["frame", "time", "markers", "reason"])
         self.setRootIsDecorated(False)
-        self.setUniformRowHeights(True)
+        self.setUniformRowHeights(False)     # one line per reason: a row grows, nothing is cut
+        self.setWordWrap(True)
         self.setAlternatingRowColors(True)
         self.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
         self.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
         self.header().setStretchLastSection(True)
-        for c, w in enumerate((46, 44, 74)):
-            self.setColumnWidth(c, w)
+        fm = self.header().fontMetrics()
+        for c, text in enumerate(("frame", "0.00", "markers")):   # as narrow as they can read
+            self.setColumnWidth(c, fm.horizontalAdvance(text) + 14)
         self.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         self._frames: list[int] = []
         self.itemClicked.connect(self._activated)
@@ -45,8 +58,8 @@ class FlagList(QTreeWidget):
         self.clear()
         self._frames = [r.frame for r in rows]
         for r in rows:
-            it = QTreeWidgetItem([str(r.frame), f"{r.time:.2f}", ", ".join(r.markers),
-                                  "; ".join(r.reasons) or "flagged"])
+            it = QTreeWidgetItem([str(r.frame + 1), f"{r.time:.2f}", ", ".join(r.markers),
+                                  reason_text(r.reasons)])
             it.setData(0, Qt.ItemDataRole.UserRole, r.frame)
             it.setForeground(0, QColor("#ff7b86"))
             it.setToolTip(3, "\n".join(r.reasons))

@@ -184,7 +184,7 @@ class ModelTable(QTableWidget):
                 name.setToolTip(f"{m.name}\n{m.settings}\nF2: rename · Del: delete")
                 self.setItem(k, 0, name)
                 self.setItem(k, 1, _item(m.algorithm.upper(), tip=m.settings))
-                self.setItem(k, 2, _item(f"{m.leaves:.1f}" if math.isfinite(m.leaves) else "—",
+                self.setItem(k, 2, _item(f"{m.leaves:.0f}" if math.isfinite(m.leaves) else "—",
                                          m.leaves, "mean leaves per channel tree"))
                 self.setItem(k, 3, _item(fmt(m.rmse), _num(m.rmse),
                                          f"RMSE on {m.n_test} held-out utterance(s)"))

@@ -9,7 +9,7 @@ from PySide6.QtWidgets import QAbstractItemView, QTreeWidget, QTreeWidgetItem, Q
 
 COLUMNS = ("recording", "frames", "tracked", "flag %", "corr %", "aligned", "in DB")
 TIPS = ("recording id", "frames in the track", "has a marker track",
-        "% of frames with a flagged point", "% of frames with a corrected point",
+        "% of frames to review (flagged, interpolated or missing points)", "% of frames with a corrected point",
         "has a phone alignment", "its trivisemes are in the viseme database")
 
 

@@ -1,48 +1,12 @@
-"""A wide-band spectrogram (STFT through scipy.signal) on the shared time axis."""
+"""The spectrogram image on the shared time axis (computed by core.spectrogram, off the GUI thread)."""
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QRectF
 
+from core.spectrogram import Spectrogram
 from widgets.time_axis import TimePlot
-
-MAX_COLUMNS = 20000
-"""At most this many analysis frames, so hours of audio still fit in memory."""
-
-
-@dataclass
-class Spectrogram:
-    """Power in dB (T, F) at `times` (frame centres, s) and `freqs` (Hz)."""
-
-    db: np.ndarray
-    times: np.ndarray
-    freqs: np.ndarray
-
-
-def compute_spectrogram(samples: np.ndarray, sr: int, window_s: float = 0.005,
-                        hop_s: float = 0.002, fmax: float = 8000.0,
-                        preemphasis: float = 0.97) -> Spectrogram:
-    """Wide-band spectrogram like Praat's default view: ~5 ms Hann window, pre-emphasised."""
-    from scipy.signal import spectrogram
-
-    x = np.asarray(samples, dtype=np.float64)
-    if preemphasis:
-        x = np.append(x[:1], x[1:] - preemphasis * x[:-1])
-    duration = len(x) / sr
-    hop_s = max(hop_s, duration / MAX_COLUMNS)
-    nper = max(int(round(window_s * sr)), 16)
-    hop = max(int(round(hop_s * sr)), 1)
-    nfft = max(256, 1 << int(np.ceil(np.log2(nper * 2))))
-    if len(x) < nper:
-        x = np.pad(x, (0, nper - len(x)))
-    f, t, s = spectrogram(x, fs=sr, window="hann", nperseg=nper, noverlap=max(nper - hop, 0),
-                          nfft=nfft, detrend=False, scaling="spectrum", mode="psd")
-    keep = f <= min(fmax, sr / 2)
-    db = 10.0 * np.log10(np.maximum(s[keep].T, 1e-20))
-    return Spectrogram(db=db.astype(np.float32), times=t, freqs=f[keep])
 
 
 class SpectrogramView(TimePlot):
@@ -61,18 +25,17 @@ class SpectrogramView(TimePlot):
         pi.setYRange(0, 8000, padding=0)
         self.spec: Spectrogram | None = None
 
-    def set_audio(self, samples: np.ndarray | None, sr: int = 16000) -> None:
-        """Compute and show the spectrogram of mono samples (None clears it)."""
-        if samples is None or not len(samples):
-            self.spec = None
+    def set_spectrogram(self, spec: Spectrogram | None) -> None:
+        """Show a spectrogram (None clears it)."""
+        self.spec = spec
+        if spec is None or not spec.db.size:
             self.image.clear()
             return
-        self.spec = compute_spectrogram(samples, sr)
-        db = self.spec.db
-        top = float(np.percentile(db, 99.8)) if db.size else 0.0
+        db = spec.db
+        top = float(np.percentile(db, 99.8))
         self.image.setImage(db.T, levels=(top - self.dynamic_range, top), autoLevels=False)
-        t, f = self.spec.times, self.spec.freqs
-        dt = (t[1] - t[0]) if len(t) > 1 else len(samples) / sr
-        fmax = float(f[-1]) if len(f) else sr / 2
+        t, f = spec.times, spec.freqs
+        dt = (t[1] - t[0]) if len(t) > 1 else spec.duration
+        fmax = float(f[-1]) if len(f) else 8000.0
         self.image.setRect(QRectF(float(t[0] - dt / 2), 0.0, float(dt * len(t)), fmax))
         self.getPlotItem().setYRange(0, fmax, padding=0)

@@ -15,7 +15,7 @@ from PySide6.QtCore import QEvent, QPointF, QRectF, QStringListModel, Qt, Signal
 from PySide6.QtGui import QColor, QFont, QFontMetrics, QPainter, QPen
 from PySide6.QtWidgets import QCompleter, QLineEdit
 
-from core import alignment_edit as ae
+from core.alignment import edit as ae
 from core.model import SILENCE, Interval
 from widgets.time_axis import TimePlot, TimeViewBox
 
@@ -24,7 +24,18 @@ GRAB_PX = 6.0
 COLOURS = {"fill": QColor("#232833"), "fill_alt": QColor("#262c38"), "sil": QColor("#1b1e24"),
            "selected": QColor("#34589f"), "unknown": QColor("#6b2530"), "text": QColor("#e8eaed"),
            "text_sil": QColor("#7d838c"), "edge": QColor("#8fa3c0"), "edge_hot": QColor("#ffd166"),
-           "frame": QColor(255, 255, 255, 28), "active": QColor("#3d6fd8")}
+           "frame": QColor(255, 255, 255, 28), "active": QColor("#3d6fd8"),
+           "doubt": QColor("#b8641c"), "witness": QColor("#e0457b")}
+from core.alignment.confidence import DOUBTFUL  # noqa: E402  (colour below it)
+
+
+def doubt_fill(base: QColor, confidence: float) -> QColor:
+    """`base` blended towards the doubt colour by how far the confidence is below DOUBTFUL."""
+    k = min(max((DOUBTFUL - confidence) / DOUBTFUL, 0.0), 1.0) * 0.75 + 0.25
+    d = COLOURS["doubt"]
+    return QColor(int(base.red() + k * (d.red() - base.red())),
+                  int(base.green() + k * (d.green() - base.green())),
+                  int(base.blue() + k * (d.blue() - base.blue())))
 
 
 class TierItem(pg.GraphicsObject):
@@ -78,7 +89,13 @@ class TierItem(pg.GraphicsObject):
             fill = (COLOURS["selected"] if i == e.selected else COLOURS["unknown"] if not known
                     else COLOURS["sil"] if iv.label == SILENCE
                     else COLOURS["fill"] if i % 2 == 0 else COLOURS["fill_alt"])
+            conf = e.confidence_of(i)
+            if conf is not None and conf < DOUBTFUL and i != e.selected and known \
+                    and iv.label != SILENCE:
+                fill = doubt_fill(fill, conf)
             p.fillRect(rect, fill)
+            if i in e.flagged:
+                p.fillRect(QRectF(x0, top, max(x1 - x0, 0.5), 3), COLOURS["witness"])
             w = x1 - x0
             if w > 8:
                 text = fm.elidedText(iv.label or "?", Qt.TextElideMode.ElideRight, int(w - 4))
@@ -138,6 +155,8 @@ class TierEditor(TimePlot):
         self.known_labels: frozenset[str] | None = None   # None: every label is fine
         self.hot_boundary: float | None = None
         self.placeholder = ""                              # shown when there are no intervals
+        self.confidence: list[float] | None = None        # per interval, or None
+        self.flagged: frozenset[int] = frozenset()          # intervals marked (video witness)
         self._drag: float | None = None       # boundary time at press
         self._staged: tuple[float, float] | None = None
         super().__init__(parent, view_box=_TierViewBox(lambda: self), height=height)
@@ -163,6 +182,20 @@ class TierEditor(TimePlot):
         if self.selected is not None and self.selected >= len(self.intervals):
             self.selected = None
         self.item.update()
+
+    def set_confidence(self, confidence: list[float] | None,
+                       flagged: frozenset[int] = frozenset()) -> None:
+        """Colour doubtful intervals by confidence (one per interval; None: no colouring) and
+        mark the `flagged` ones with a bar along the top."""
+        self.confidence = None if confidence is None else [float(c) for c in confidence]
+        self.flagged = frozenset(flagged)
+        self.item.update()
+
+    def confidence_of(self, index: int) -> float | None:
+        """The confidence shown for interval `index`, or None."""
+        c = self.confidence
+        return c[index] if c is not None and len(c) == len(self.intervals) and \
+            0 <= index < len(c) else None
 
     def set_selected(self, index: int | None) -> None:
         self.selected = index

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, Signal
-from PySide6.QtGui import QBrush, QColor, QFont, QImage, QPainter, QPen, QPixmap
+from PySide6.QtGui import QBrush, QColor, QFont, QFontMetrics, QImage, QPainter, QPen, QPixmap
 from PySide6.QtWidgets import (QGraphicsItem, QGraphicsPixmapItem, QGraphicsScene, QGraphicsView,
                                QStyleOptionGraphicsItem, QWidget)
 
@@ -20,6 +20,8 @@ STATUS_COLOURS = {0: "#5b8def", 1: "#e63946", 2: "#2ec27e", 3: "#f4a261", 4: "#5
 """Colour of each PointStatus value: auto, flagged, corrected, interpolated, missing."""
 
 HIT_RADIUS_PX = 12.0
+LABEL_PLACES = ((1, 0), (-1, 0), (1, -12), (1, 12), (-1, -12), (-1, 12), (0, -18), (0, 18))
+"""Where else a label may go, tried in order, when its own place covers another label."""
 LABEL_PLACEMENT = {"left": (-1, 0), "top": (1, -9), "bottom": (1, 9)}
 """Where a marker's label goes so that the lip labels do not cover each other: (side, dy px)."""
 
@@ -44,6 +46,7 @@ class MarkerItem(QGraphicsItem):
         super().__init__()
         self.index, self.name = index, name
         self.side, self.dy = LABEL_PLACEMENT.get(name, (1, 0))
+        self.compact = False      # number only: set by the view where labels would collide
         self.status = 0
         self.selected = False
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemIgnoresTransformations, True)
@@ -53,7 +56,34 @@ class MarkerItem(QGraphicsItem):
         self._font.setBold(True)
 
     def boundingRect(self) -> QRectF:
-        return QRectF(-130, -30, 260, 60)
+        return QRectF(-130, -40, 260, 80)
+
+    @property
+    def radius(self) -> float:
+        return 7.0 if self.selected else 5.0
+
+    def label_text(self) -> str:
+        """The label: number and name, or only the number where the full one would cover another."""
+        if self.compact:
+            return f"{self.index + 1}" + ("!" if self.status == 1 else "")
+        return f"{self.index + 1} {self.name}" + ("  !" if self.status == 1 else "")
+
+    def label_box(self, place: tuple[int, float] | None = None, compact: bool | None = None
+                  ) -> QRectF:
+        """The label's backing box in screen pixels around the marker, for a (side, dy) place."""
+        side, dy = place if place is not None else (self.side, self.dy)
+        old = self.compact
+        if compact is not None:
+            self.compact = compact
+        fm = QFontMetrics(self._font)
+        text = self.label_text()
+        self.compact = old
+        tw, th = fm.horizontalAdvance(text), fm.height()
+        r = self.radius
+        if side == 0:                       # centred above (dy < 0) or below the marker
+            return QRectF(-(tw + 8) / 2, dy - th / 2 - 1, tw + 8, th + 2)
+        x0 = r + 5 if side > 0 else -(r + 5) - (tw + 8)
+        return QRectF(x0, dy - th / 2 - 1, tw + 8, th + 2)
 
     def paint(self, painter: QPainter, option: QStyleOptionGraphicsItem, widget=None) -> None:
         painter.setRenderHint(QPainter.RenderHint.Antialiasing, True)
@@ -76,12 +106,9 @@ class MarkerItem(QGraphicsItem):
         painter.drawLine(QPointF(-1.5, 0), QPointF(1.5, 0))
         painter.drawLine(QPointF(0, -1.5), QPointF(0, 1.5))
         # label with a dark backing so it reads on any frame
-        text = f"{self.index + 1} {self.name}" + ("  !" if self.status == 1 else "")
+        text = self.label_text()
+        box = self.label_box()
         painter.setFont(self._font)
-        fm = painter.fontMetrics()
-        tw, th = fm.horizontalAdvance(text), fm.height()
-        x0 = r + 5 if self.side > 0 else -(r + 5) - (tw + 8)
-        box = QRectF(x0, self.dy - th / 2 - 1, tw + 8, th + 2)
         painter.setPen(Qt.PenStyle.NoPen)
         painter.setBrush(QColor(15, 17, 21, 190 if self.selected else 150))
         painter.drawRoundedRect(box, 3, 3)
@@ -122,6 +149,7 @@ class VideoView(QGraphicsView):
         self._placeholder = ""
         self._hud: list[str] = []
         self._user_zoomed = False
+        self._fit_rect: QRectF | None = None   # what fit_markers showed; kept in view on resize
         self._drag: int | None = None
         self._drag_moved = False
         self._pan_from: QPointF | None = None
@@ -168,6 +196,42 @@ class VideoView(QGraphicsView):
             m.status = int(status[i])
             m.selected = i == self._selected
             m.update()
+        self._layout_labels()
+
+    def _layout_labels(self) -> None:
+        """Give each visible marker's label a place where it covers no other label or marker:
+        its own place first, then the others of LABEL_PLACES; else only its number."""
+        shown = [m for m in self._markers if m.isVisible()]
+        centres = {m.index: self.mapFromScene(m.pos()) for m in shown}
+        rings = [QRectF(c.x() - 9, c.y() - 9, 18, 18) for c in centres.values()]
+        placed: list[QRectF] = []
+        order = sorted(shown, key=lambda m: (not m.selected, m.index))
+        for m in order:
+            c = centres[m.index]
+            own = LABEL_PLACEMENT.get(m.name, (1, 0))
+            choice = None
+            for compact in (False, True):
+                for place in (own,) + LABEL_PLACES:
+                    box = m.label_box(place, compact).translated(c.x(), c.y())
+                    if not any(box.intersects(b) for b in placed + rings):
+                        choice = (place, compact, box)
+                        break
+                if choice is not None:
+                    break
+            if choice is None:
+                choice = (own, True, m.label_box(own, True).translated(c.x(), c.y()))
+            (m.side, m.dy), m.compact, box = choice[0], choice[1], choice[2]
+            placed.append(box)
+            m.update()
+
+    def label_boxes(self) -> dict[int, QRectF]:
+        """Each visible marker's label box in viewport pixels (tests: they must not overlap)."""
+        out = {}
+        for m in self._markers:
+            if m.isVisible():
+                c = self.mapFromScene(m.pos())
+                out[m.index] = m.label_box().translated(c.x(), c.y())
+        return out
 
     def set_selected(self, index: int) -> None:
         """Highlight marker `index` (-1: none)."""
@@ -178,6 +242,7 @@ class VideoView(QGraphicsView):
                 m.selected = sel
                 m.setZValue(11 if sel else 10)
                 m.update()
+        self._layout_labels()
 
     def set_hud(self, lines: list[str]) -> None:
         """A few lines of text shown in the top-left corner (frame, time, status)."""
@@ -206,6 +271,8 @@ class VideoView(QGraphicsView):
         """Show the whole frame."""
         self.fitInView(self.image_rect(), Qt.AspectRatioMode.KeepAspectRatio)
         self._user_zoomed = False
+        self._fit_rect = None
+        self._layout_labels()
         self.sigZoomChanged.emit(self.zoom)
 
     def fit_markers(self, margin: float = 1.4) -> None:
@@ -221,6 +288,8 @@ class VideoView(QGraphicsView):
         rect = QRectF(c[0] - half, c[1] - half, 2 * half, 2 * half).intersected(self.image_rect())
         self.fitInView(rect, Qt.AspectRatioMode.KeepAspectRatio)
         self._user_zoomed = True
+        self._fit_rect = rect
+        self._layout_labels()
         self.sigZoomChanged.emit(self.zoom)
 
     @property
@@ -232,6 +301,8 @@ class VideoView(QGraphicsView):
         f = new / self.zoom if self.zoom else 1.0
         self.scale(f, f)
         self._user_zoomed = True
+        self._fit_rect = None
+        self._layout_labels()
         self.sigZoomChanged.emit(self.zoom)
 
     def centre_on(self, x: float, y: float) -> None:
@@ -247,6 +318,11 @@ class VideoView(QGraphicsView):
         super().resizeEvent(event)
         if not self._user_zoomed:
             self.fit()
+        elif self._fit_rect is not None:      # zoomed to the markers, not by hand: keep them
+            self.fitInView(self._fit_rect, Qt.AspectRatioMode.KeepAspectRatio)
+            self._layout_labels()
+        else:
+            self._layout_labels()
 
     def mouseDoubleClickEvent(self, event) -> None:
         if self._hit(event.position()) is None:
@@ -303,6 +379,7 @@ class VideoView(QGraphicsView):
             self.horizontalScrollBar().setValue(self.horizontalScrollBar().value() - int(d.x()))
             self.verticalScrollBar().setValue(self.verticalScrollBar().value() - int(d.y()))
             self._user_zoomed = True
+            self._fit_rect = None            # panned by hand: stays where the user put it
             event.accept()
             return
         super().mouseMoveEvent(event)

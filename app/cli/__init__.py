@@ -21,6 +21,9 @@ COMMAND_MODULES = (
     "app.cli.align",      # align
     "app.cli.gui",        # gui
     "app.cli.export",     # export, export-map (shape-key animation for Blender)
+    "app.cli.say",        # say (text or a recording → face video, TextGrid, csv, Blender)
+    "app.cli.abtest",     # abtest make | run | analyse (the perceptual A/B test)
+    "app.cli.analysis",   # plot-ensemble, analyse (errors, closure, lag)
 )
 
 
@@ -34,8 +37,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _tolerant_streams() -> None:
+    """Print non-UTF-8 file names (surrogate-escaped) as their bytes instead of failing."""
+    for stream in (sys.stdout, sys.stderr):
+        if getattr(stream, "errors", None) == "strict" and hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="surrogateescape")
+
+
 def run(argv: list[str]) -> int:
     """Parse argv, run the subcommand, and map errors to exit codes with a clear message."""
+    _tolerant_streams()
     parser = build_parser()
     if not argv:
         argv = ["gui"] if "gui" in parser._subparsers._group_actions[0].choices else ["--help"]

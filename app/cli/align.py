@@ -11,14 +11,20 @@ from app.cli.progress import cli_job
 def register(sub) -> None:
     """Add the `align` subcommand."""
     p = sub.add_parser("align", help="automatic phone alignment with pocketsphinx",
-                       description="Align AUDIO to its transcript (phones and words tiers, X-SAMPA), "
-                                   "or with --project align every recording that has a transcript "
-                                   "but no alignment.")
+                       description="Align AUDIO to its transcript (phones, words and "
+                                   "phone-confidence tiers, X-SAMPA), or with --project align every "
+                                   "recording that has a transcript but no alignment (in parallel "
+                                   "with --jobs; an existing alignment is kept unless --replace).")
     p.add_argument("audio", nargs="?", help="audio file (any rate; resampled to 16 kHz mono)")
     p.add_argument("--text", help="the transcript")
     p.add_argument("-o", "--output", help="output TextGrid")
     p.add_argument("--project", help="align the recordings of this project instead")
     p.add_argument("--dict", dest="pron", help="extra pronunciations, one `word PH PH ...` per line")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="with --project: recordings aligned at once (processes; default 1)")
+    p.add_argument("--replace", action="store_true",
+                   help="with --project: also align recordings that already have an alignment, "
+                        "replacing it even if it was imported or edited by hand")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.set_defaults(func=run_align)
 
@@ -29,31 +35,49 @@ def run_align(args) -> int:
 
     pron = read_pronunciations(args.pron) if args.pron else None
     if args.project:
-        from core.alignment_project import align_project
+        from core.alignment.project import align_project
         from core.store import Project
+        if args.jobs < 1:
+            raise BadInput(f"--jobs must be at least 1 (got {args.jobs})")
         with Project.open(args.project) as project:
-            summary = align_project(project, pron, job=cli_job("align "))
+            project.verify()
+            summary = align_project(project, pron, job=cli_job("align "), jobs=args.jobs,
+                                    replace=args.replace)
         print(json.dumps(summary, indent=2) if args.json else
               f"aligned {len(summary['aligned'])} recording(s); "
-              f"{len(summary['failed'])} failed", file=sys.stdout)
+              f"{len(summary['failed'])} failed; {len(summary['skipped'])} skipped",
+              file=sys.stdout)
+        for rec_id, msg in summary["skipped"].items():
+            print(f"skipped: {rec_id}: {msg}", file=sys.stderr)
+        for rec_id, msgs in summary["warnings"].items():
+            for m in msgs:
+                print(f"warning: {rec_id}: {m}", file=sys.stderr)
         for rec_id, msg in summary["failed"].items():
             print(f"error: {rec_id}: {msg}", file=sys.stderr)
         return 2 if summary["failed"] else 0
     if not args.audio or args.text is None or not args.output:
         raise BadInput("align needs AUDIO, --text and -o OUT.TextGrid (or --project P.vlab)")
-    from core.fileio import atomic_path, check_output_file
+    from app.cli.paths import output_file
+    from core.fileio import atomic_path
     from core.textgrid_io import write_alignment
-    check_output_file(args.output)
+    output_file(args.output)
     alignment, report = align_audio(args.audio, args.text, pron, job=cli_job("align "))
     with atomic_path(args.output) as tmp:
         write_alignment(alignment, tmp)
     summary = {"audio": str(args.audio), "output": str(Path(args.output)),
                "duration": report.audio_duration, "words": report.n_words, "phones": report.n_phones,
-               "warnings": report.warnings,
+               "warnings": report.warnings, "fit": round(report.fit, 2),
+               "confidence": [round(c, 2) for c in report.confidence],
                "intervals": [[p.start, p.end, p.label] for p in alignment.phones]}
+    for w in report.warnings:
+        print(f"warning: {w}", file=sys.stderr)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
+        from core.alignment.confidence import DOUBTFUL
+        doubtful = sum(1 for c, p in zip(report.confidence, alignment.phones)
+                       if c < DOUBTFUL and p.label != "sil")
         print(f"wrote {args.output}: {report.n_words} words, {report.n_phones} phones, "
-              f"{report.audio_duration:.2f} s")
+              f"{report.audio_duration:.2f} s; {doubtful} doubtful phone(s) (confidence < "
+              f"{DOUBTFUL}, tier phone-confidence)")
     return 0

@@ -8,6 +8,7 @@ import re
 import sys
 from pathlib import Path
 
+from app.cli.paths import output_folder
 from app.cli.progress import cli_job
 from core.errors import BadInput
 
@@ -23,7 +24,8 @@ def register(sub) -> None:
                        description="Generate a small corpus in the import folder format: "
                                    "TextGrids, marker and feature CSVs, marker video, audio "
                                    "(espeak-ng, when installed) and events.")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR",
+                   help="folder to write the corpus into (created if absent)")
     _corpus_options(p, default_n=8)
     p.add_argument("--force", action="store_true",
                    help="write into DIR even if it holds files that are not a demo corpus")
@@ -84,6 +86,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """visemelab demo --out DIR [--n 8] [--seed 0] [--size 640x480] [--codec MJPG|mp4v]"""
     from core.demo import generate_corpus
     size = parse_size(args.size)
+    output_folder(args.out)
     foreign = _foreign_files(args.out)
     if foreign and not args.force:
         raise BadInput(f"the folder is not empty and is not a demo corpus ({len(foreign)} other "
@@ -126,6 +129,7 @@ def cmd_demo_run(args: argparse.Namespace) -> int:
     out: Path = args.out
     if out.exists() and not out.is_dir():
         raise BadInput("output path exists and is not a folder", file=out)
+    output_folder(out)
     if not args.force and not is_run_folder(out):
         raise BadInput("the folder holds files that are not a demo run's; nothing was written",
                        file=out, hint="choose a new or empty folder, or pass --force")

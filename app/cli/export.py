@@ -25,7 +25,8 @@ def register(sub) -> None:
                    help="a trained model and the phone TextGrid to synthesise")
     p.add_argument("--features", default=None, metavar="FEATURES.csv",
                    help="export a measured feature track instead of synthesising")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.{csv,json,py}")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.{csv,json,py}",
+                   help="output file; its suffix picks the format")
     _map_args(p)
     p.add_argument("--fit-from", default=None, metavar="CORPUS_DIR|P.vlab",
                    help="fit the map's scales and offsets to this corpus's measured features "
@@ -33,10 +34,12 @@ def register(sub) -> None:
     p.add_argument("--fps", type=float, default=25.0, help="animation frame rate (default 25)")
     p.add_argument("--frame-start", type=int, default=1, metavar="N",
                    help="Blender frame of time 0 (default 1)")
-    p.add_argument("--blend-ramp", type=float, default=0.5, metavar="B",
-                   help="synthesis blend ramp β in (0, 0.5] (default 0.5)")
+    from core.synthesis import DEFAULT_BETA, MAX_BETA
+    p.add_argument("--blend-ramp", type=float, default=DEFAULT_BETA, metavar="B",
+                   help=f"synthesis blend ramp β in (0, {MAX_BETA:g}] (default {DEFAULT_BETA:g})")
     p.add_argument("--tier", default="phones", help="phone tier name (default: phones)")
-    p.add_argument("--alphabet", default="xsampa", choices=("xsampa", "arpabet", "ipa", "sampa"))
+    p.add_argument("--alphabet", default="xsampa", choices=("xsampa", "arpabet", "ipa", "sampa"),
+                   help="label alphabet of the phone tier (default: xsampa)")
     p.add_argument("--object", default=None, metavar="NAME",
                    help=".py only: the Blender object to key (default: the active object)")
     p.add_argument("--audio", default=None, metavar="AUDIO.wav",
@@ -49,8 +52,10 @@ def register(sub) -> None:
         description="Set each shape key's scale and offset so that the rest pose (median over the "
                     "silences) maps to 0 and the --high percentile of its driver maps to 1. "
                     "Values set with --set (or marked as overrides in --map) are kept.")
-    p.add_argument("--fit-from", required=True, metavar="CORPUS_DIR|P.vlab")
-    p.add_argument("-o", "--output", required=True, metavar="MAP.json")
+    p.add_argument("--fit-from", required=True, metavar="CORPUS_DIR|P.vlab",
+                   help="the corpus or project whose measured features the map is fitted to")
+    p.add_argument("-o", "--output", required=True, metavar="MAP.json",
+                   help="where to write the fitted shape-key map")
     _map_args(p)
     p.add_argument("--clear-overrides", action="store_true",
                    help="forget the overrides of --map and fit every scale and offset")
@@ -128,22 +133,19 @@ def _track(args):
                        "not both")
     if args.features:
         from core.importers.csvio import read_features_csv
-        return read_features_csv(args.features), f"features {Path(args.features).name}"
+        return read_features_csv(args.features), f"features {Path(args.features).name}", None
     if len(args.inputs) != 2:
         raise BadInput("give MODEL.json PHONES.TextGrid (two files) or --features FEATURES.csv",
                        hint=f"got {len(args.inputs)} positional argument(s)")
     from app.cli.models import read_phones
+    from core.models import load_model
     from core.synthesis import check_beta, synthesise
-    from core.trees import Model
     model_path, tg = args.inputs
-    try:
-        beta = check_beta(args.blend_ramp)
-    except BadInput:
-        raise BadInput(f"--blend-ramp must be in (0, 0.5], got {args.blend_ramp}") from None
-    model = Model.load(model_path)
+    beta = check_beta(args.blend_ramp, "--blend-ramp")
+    model = load_model(model_path)                  # any family (synthesise takes each)
     al = read_phones(tg, args.tier, args.alphabet)
     track = synthesise(model, al.phones, rate=args.fps, beta=beta)
-    return track, f"{model.algorithm} model {Path(model_path).name} on {Path(tg).name}"
+    return track, f"{model.algorithm} model {Path(model_path).name} on {Path(tg).name}", model
 
 
 def cmd_export(args) -> int:
@@ -160,19 +162,27 @@ def cmd_export(args) -> int:
     if args.audio and not Path(args.audio).is_file():
         raise BadInput("audio file not found" if not Path(args.audio).exists() else
                        "is a folder, not an audio file", file=args.audio, where="--audio")
-    from core.fileio import check_output_file
-    check_output_file(out)
+    from app.cli.paths import output_file
+    output_file(out)
     try:
         fps = check_fps(args.fps)
     except BadInput:
         raise BadInput(f"--fps must be in (0, 1000], got {args.fps}") from None
-    track, source = _track(args)
+    track, source, model = _track(args)
     skmap, fits = _map(args, channels=track.channels)
     if fits is not None and not args.quiet:
         _print_fits(fits)
+    elif fits is None and not args.map and model is not None:
+        from core.export.autofit import default_map_for
+        skmap = default_map_for(model, skmap=skmap)
+        if not args.quiet:
+            print(f"note: the default map was fitted to the {skmap.fitted_from}", file=sys.stderr)
     elif fits is None and not args.map:
         print(f"note: the default map was fitted to {skmap.fitted_from or 'no corpus'}; fit it "
               f"to your speaker with --fit-from CORPUS_DIR", file=sys.stderr)
+    from core.export.autofit import clipping_warnings
+    for w in clipping_warnings(track, skmap):
+        print(f"warning: {w}", file=sys.stderr)
     anim = animate(track, skmap, fps=fps, frame_start=args.frame_start)
     audio = str(Path(args.audio).resolve()) if args.audio else None
     write_animation(anim, out, object_name=args.object, audio=audio, source=source)
@@ -187,8 +197,8 @@ def cmd_export(args) -> int:
 
 
 def cmd_export_map(args) -> int:
-    from core.fileio import check_output_file
-    check_output_file(args.output)
+    from app.cli.paths import output_file
+    output_file(args.output)
     skmap, fits = _map(args)
     skmap.save(args.output)
     if not args.quiet:

@@ -14,8 +14,11 @@ def register(sub) -> None:
     p.add_argument("project", nargs="?", type=Path, help="project file (.vlab) to open")
     p.add_argument("--workspace", default=None, help="workspace to show (e.g. tracking)")
     p.add_argument("--recording", default=None, help="recording id to open")
-    p.add_argument("--frame", type=int, default=None, help="frame to show")
+    p.add_argument("--frame", type=int, default=None,
+                   help="frame index to show, counted from 0 (the GUI shows index N as frame N+1)")
     p.add_argument("--marker", type=int, default=None, help="marker (1-6) to select")
+    p.add_argument("--model", type=Path, default=None, metavar="M.json",
+                   help="show this model file in the Models workspace (not stored in the project)")
     p.add_argument("--size", default="1600x1000", help="window size WxH for --screenshot")
     p.add_argument("--screenshot", type=Path, default=None,
                    help="write a PNG of that state and exit (offscreen when there is no display)")
@@ -34,8 +37,8 @@ def run(args) -> int:
     if args.marker is not None and not 1 <= args.marker <= 6:
         raise BadInput(f"--marker {args.marker}: markers are numbered 1 to 6")
     if args.screenshot is not None:
-        from core.fileio import check_output_file
-        check_output_file(args.screenshot)
+        from app.cli.paths import output_file
+        output_file(args.screenshot, "--screenshot")
     from app.context import AppContext
     from app.dialogs import Prompts
     from app.main_window import MainWindow, create_app
@@ -70,6 +73,10 @@ def _set_up(window, ctx, args) -> None:
             raise BadInput(f"unknown workspace '{args.workspace}'",
                            hint=f"one of: {', '.join(window.workspaces)}")
         window.set_workspace(args.workspace)
+    if args.model is not None:
+        if args.workspace is None:
+            window.set_workspace("models")
+        window.workspaces["models"].show_model_file(args.model)
     ws = window.tabs.currentWidget()
     if args.recording is not None:
         if ctx.project is None or args.recording not in [r.id for r in ctx.project.recordings()]:
@@ -79,7 +86,17 @@ def _set_up(window, ctx, args) -> None:
     if args.marker is not None and ctx.session.track is not None:
         ctx.session.select_marker(args.marker - 1)
     if args.frame is not None:
+        _say_if_clamped(ctx, args.frame)
         ws.set_frame(args.frame)
+
+
+def _say_if_clamped(ctx, frame: int) -> None:
+    """A warning on stderr when --frame is outside the open recording (the view clamps it)."""
+    n = ctx.session.n_frames
+    if n and not 0 <= frame < n:
+        shown = min(max(frame, 0), n - 1)
+        print(f"warning: --frame {frame} is outside the recording's frames 0-{n - 1}; "
+              f"showing frame {shown}", file=sys.stderr)
 
 
 def _window_size(text: str) -> tuple[int, int]:

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from app.cli.paths import output_file
 from app.cli.progress import cli_job
 from core.errors import BadInput
 
@@ -19,8 +20,11 @@ def register(sub) -> None:
     p = sub.add_parser("import", help="import a corpus folder into a project (created if absent)",
                        description="Read and validate every utterance of CORPUS_DIR, then write "
                                    "them all in one transaction: on any error nothing is written.")
-    p.add_argument("corpus_dir", metavar="CORPUS_DIR")
-    p.add_argument("--project", required=True, metavar="P.vlab")
+    p.add_argument("corpus_dir", metavar="CORPUS_DIR",
+                   help="a corpus folder (<id>.TextGrid + <id>.features.csv / markers.csv / "
+                        "video / .wav), or MOCHA-TIMIT, Haskins or XRMB EMA files")
+    p.add_argument("--project", required=True, metavar="P.vlab",
+                   help="the project to import into (created if it does not exist)")
     p.add_argument("--tier", default="phones", help="phone tier name (default: phones)")
     p.add_argument("--alphabet", default="xsampa", choices=ALPHABETS,
                    help="label alphabet of the phone tier (default: xsampa)")
@@ -29,20 +33,31 @@ def register(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_import)
 
-    p = sub.add_parser("build-db", help="build the dynamic-viseme database of a project")
-    p.add_argument("--project", required=True, metavar="P.vlab")
+    p = sub.add_parser("build-db", help="build the dynamic-viseme database of a project",
+                       description="Cut every aligned utterance of the project into trivisemes "
+                                   "(a phone with its neighbours, its channels resampled to 10 "
+                                   "points) and store them as the project's viseme database, "
+                                   "replacing the previous one. Training reads this database.")
+    p.add_argument("--project", required=True, metavar="P.vlab", help="the project")
     p.add_argument("--channels", default=None, metavar="a,b,c",
                    help="comma-separated channels (default: all channels of the feature tracks)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_build_db)
 
-    p = sub.add_parser("info", help="counts of utterances, phones, trivisemes, channels; coverage")
-    p.add_argument("--project", required=True, metavar="P.vlab")
+    p = sub.add_parser("info", help="counts of utterances, phones, trivisemes, channels; coverage",
+                       description="What a project holds: utterances (aligned, sources), phone "
+                                   "tokens, trivisemes and channels of the viseme database, "
+                                   "missing media, and the database's coverage (tokens per "
+                                   "phone, rarest phones, phones never seen).")
+    p.add_argument("--project", required=True, metavar="P.vlab", help="the project")
     p.add_argument("--json", action="store_true", help="print everything as JSON")
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("validate", help="check TextGrids: print every problem (exit 2 on errors)")
-    p.add_argument("files", nargs="+", metavar="FILE.TextGrid")
+    p = sub.add_parser("validate", help="check TextGrids: print every problem (exit 2 on errors)",
+                       description="Read each TextGrid as an import would and print every "
+                                   "problem with file, tier and time: unknown labels (with the "
+                                   "nearest known one), gaps, overlaps, labels past the track.")
+    p.add_argument("files", nargs="+", metavar="FILE.TextGrid", help="the TextGrids to check")
     p.add_argument("--tier", default="phones", help="phone tier name (default: phones)")
     p.add_argument("--alphabet", default="xsampa", choices=ALPHABETS,
                    help="label alphabet of the phone tier (default: xsampa)")
@@ -60,43 +75,30 @@ def _print_problems(problems: list[str], out=None) -> None:
 
 
 @contextlib.contextmanager
-def _open_project(path: str, create: bool = False):
-    """Open (or, with create, make) a project; a project made here is removed again on failure."""
+def _open_project(path: str):
+    """Open an existing project (BadInput when there is none)."""
     from core.store import Project
     p = Path(path)
-    made = False
     if not p.exists():
-        if not create:
-            raise BadInput("project file not found", file=p,
-                           hint="create one with: visemelab import CORPUS_DIR --project P.vlab")
-        project = Project.create(p)
-        made = True
-    else:
-        project = Project.open(p)
-    try:
+        raise BadInput("project file not found", file=p,
+                       hint="create one with: visemelab import CORPUS_DIR --project P.vlab")
+    with Project.open(p) as project:
+        project.verify()          # a damaged row anywhere: refused before anything is written
         yield project
-    except BaseException:
-        project.close()
-        if made:
-            for f in (p, Path(f"{p}-wal"), Path(f"{p}-shm"), Path(f"{p}-journal")):
-                with contextlib.suppress(OSError):
-                    f.unlink()
-        raise
-    else:
-        project.close()
 
 
 def cmd_import(args: argparse.Namespace) -> int:
     """visemelab import CORPUS_DIR --project P.vlab"""
-    from core.project_ops import import_corpus
+    from core.project_ops import import_corpus_to
     folder = Path(args.corpus_dir)
     if not folder.is_dir():
         raise BadInput("corpus folder not found" if not folder.exists() else "not a folder",
                        file=folder)
-    with _open_project(args.project, create=True) as project:
-        report = import_corpus(project, folder, job=cli_job("import ", args.quiet),
-                               phone_tier=args.tier, replace_existing=args.replace,
-                               alphabet=args.alphabet)
+    if not Path(args.project).exists():
+        output_file(args.project, "--project")
+    report = import_corpus_to(args.project, folder, job=cli_job("import ", args.quiet),
+                              phone_tier=args.tier, replace_existing=args.replace,
+                              alphabet=args.alphabet)
     _print_problems(report.problems)
     print(f"imported {report.n_utterances} utterances ({report.n_phones} phones; "
           f"{report.n_with_features} with features, {report.n_with_markers} with markers, "
@@ -131,28 +133,53 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"project      {info['project']}")
     print(f"utterances   {info['utterances']} ({info['aligned_utterances']} aligned; sources: "
           f"{', '.join(info['sources']) or '-'})")
-    print(f"phones       {info['phones']}")
+    print(f"phones       {info['phones']} tokens in the alignments (silences included)")
     print(f"trivisemes   {info['trivisemes']}")
     if info["channels"]:
         print(f"channels     {info['n_channels']}: {', '.join(info['channels'])}")
     else:
         print(f"channels     (no database yet; the feature tracks have "
               f"{', '.join(info['feature_channels']) or 'none'})")
+    stale = info.get("stale") or {}
+    if stale.get("database") or stale.get("models"):
+        what = (["database"] if stale.get("database") else []) + list(stale.get("models", []))
+        print(f"stale        {', '.join(what)} ({stale.get('reason', '')}; rebuild with "
+              "build-db and retrain)")
     if info["missing_media"]:
         print(f"missing media {len(info['missing_media'])} file(s), e.g. {info['missing_media'][0]}")
     cov = info.get("coverage")
     if cov:
-        pc = cov["phone_counts"]
-        print(f"coverage     {len(pc)} phones, {len(cov['triphone_counts'])} distinct triphones")
-        print("  per phone  " + " ".join(f"{p}:{n}" for p, n in pc.items()))
-        if cov["unseen_phones"]:
-            print(f"  unseen     {' '.join(cov['unseen_phones'])}")
-        sparse = sorted(pc, key=lambda p: pc[p])[:5]
-        for p in sparse:
-            print(f"  {p}: {pc[p]} tokens; unseen left contexts "
-                  f"{len(cov['unseen_left_contexts'].get(p, []))}, right "
-                  f"{len(cov['unseen_right_contexts'].get(p, []))}")
+        for line in coverage_lines(info):
+            print(line)
     return 0
+
+
+def coverage_lines(info: dict, per_line: int = 8, rarest: int = 5) -> list[str]:
+    """The `info` coverage section: tokens per phone as a table, unseen and rarest phones."""
+    cov = info["coverage"]
+    pc = {p: n for p, n in cov["phone_counts"].items() if p != "sil"}
+    unseen = [p for p in cov["unseen_phones"] if p != "sil"]
+    width = max((len(p) for p in pc), default=1) + 1
+    lines = [f"coverage     {info['n_distinct_phones']} of {info['n_inventory_phones']} phones "
+             f"seen (and silence, {info['silence_tokens']} tokens), "
+             f"{info['n_distinct_triphones']} distinct triphones",
+             "  tokens per phone (X-SAMPA):"]
+    cells = [f"{p:<{width}}{n:>4}" for p, n in pc.items()]
+    for k in range(0, len(cells), per_line):
+        lines.append("    " + "   ".join(cells[k:k + per_line]))
+    if unseen:
+        lines.append(f"  phones never seen ({len(unseen)}): {' '.join(unseen)}")
+    sparse = sorted(pc, key=lambda p: (pc[p], p))[:rarest]
+    if sparse:
+        n_inv = info["n_inventory_phones"] + 1          # contexts include silence
+        lines.append(f"  rarest phones: tokens, and how many of the {n_inv} possible neighbours "
+                     "were never seen on each side:")
+        for p in sparse:
+            left = len(cov["unseen_left_contexts"].get(p, []))
+            right = len(cov["unseen_right_contexts"].get(p, []))
+            lines.append(f"    {p:<{width}}{pc[p]:>4} token{'s' if pc[p] != 1 else ' '}   "
+                         f"never seen left {left}, right {right}")
+    return lines
 
 
 def cmd_validate(args: argparse.Namespace) -> int:

@@ -1,7 +1,7 @@
 """Undoable edits of a recording's alignment: move a boundary (one drag, or merged nudges),
 split, merge, insert, delete, relabel, import a TextGrid, apply an automatic alignment.
 
-Each command computes its new alignment with `core.alignment_edit` when it is made (so a bad
+Each command computes its new alignment with `core.alignment.edit` when it is made (so a bad
 edit raises BadInput before anything is pushed) and keeps the alignment before and after: redo
 and undo write one or the other to the store at once (`Project.save_alignment`), whose
 `alignment_changed` event redraws the views.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from PySide6.QtGui import QUndoCommand
 
-from core import alignment_edit as ae
+from core.alignment import edit as ae
 from core.model import Alignment
 
 NUDGE_BOUNDARY_ID = 1101

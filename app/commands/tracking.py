@@ -5,6 +5,7 @@ import numpy as np
 from PySide6.QtGui import QUndoCommand
 
 from core.model import MarkerTrack, PointStatus
+from core.tracking.review import acceptable_points
 
 from . import CommandId
 
@@ -28,7 +29,7 @@ class MoveMarker(QUndoCommand):
     def __init__(self, project, rec_id: str, track: MarkerTrack, frame: int, marker: int,
                  new_xy: tuple[float, float], nudge: bool = False):
         name = track.markers[marker]
-        super().__init__(f"{'Nudge' if nudge else 'Move'} {name} at frame {frame}")
+        super().__init__(f"{'Nudge' if nudge else 'Move'} {name} at frame {frame + 1}")
         self.project, self.rec_id = project, rec_id
         self.frame, self.marker, self.name = int(frame), int(marker), name
         self.old_xy, self.old_status, self.old_conf = _point(track, frame, marker)
@@ -69,13 +70,17 @@ class MoveMarker(QUndoCommand):
 
 
 class AcceptPoints(QUndoCommand):
-    """The user confirms flagged points of a frame as right: they become CORRECTED (protected)."""
+    """The user confirms a frame's queued points as right: they become CORRECTED (protected).
+
+    Which points: `core.tracking.review.acceptable_points` (flagged and interpolated ones, and
+    every placed point when a frame-level flag is pending); missing points need a position.
+    """
 
     def __init__(self, project, rec_id: str, track: MarkerTrack, frame: int,
                  markers: list[int] | None = None):
-        flagged = [int(m) for m in np.flatnonzero(track.status[frame] == PointStatus.FLAGGED)]
+        flagged = acceptable_points(track, frame)
         self.markers = flagged if markers is None else [m for m in markers if m in flagged]
-        super().__init__(f"Accept frame {frame}")
+        super().__init__(f"Accept frame {frame + 1}")
         self.project, self.rec_id, self.frame = project, rec_id, int(frame)
         self.old = [_point(track, frame, m) for m in self.markers]
 
@@ -152,3 +157,18 @@ def changed_frames(old: MarkerTrack, new: MarkerTrack) -> list[int]:
     diff = diff_xy.any(axis=(1, 2)) | (old.status[:n] != new.status[:n]).any(axis=1)
     out = [int(f) for f in np.flatnonzero(diff)]
     return out + list(range(n, max(old.n_frames, new.n_frames)))
+
+
+class SetTrackingMethod(QUndoCommand):
+    """Choose a recording's tracking method (markers | markerless); undo restores the old one."""
+
+    def __init__(self, project, rec_id: str, method: str):
+        super().__init__(f"Tracking method of {rec_id}: {method}")
+        self.project, self.rec_id, self.method = project, rec_id, method
+        self.old = project.tracking_method(rec_id)
+
+    def redo(self) -> None:
+        self.project.set_tracking_method(self.rec_id, self.method)
+
+    def undo(self) -> None:
+        self.project.set_tracking_method(self.rec_id, self.old)

@@ -38,6 +38,12 @@ class Prompts:
         from app.dialogs.relink import ask_relink
         return ask_relink(parent, rec_id, kind, rel, root)
 
+    def export_path(self, parent: QWidget | None, title: str, suggested: str,
+                    filters: str) -> Path | None:
+        """Where to write an export (a file-save dialog); None when cancelled."""
+        path, _ = QFileDialog.getSaveFileName(parent, title, suggested, filters)
+        return Path(path) if path else None
+
     def error(self, parent: QWidget | None, title: str, text: str) -> None:
         QMessageBox.critical(parent, title, text)
 

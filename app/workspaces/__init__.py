@@ -14,6 +14,8 @@ WORKSPACES: tuple[tuple[str, str], ...] = (
     ("tracking", "app.workspaces.tracking:TrackingWorkspace"),
     ("alignment", "app.workspaces.alignment:AlignmentWorkspace"),
     ("models", "app.workspaces.models:ModelsWorkspace"),
+    ("synthesis", "app.workspaces.synthesis:SynthesisWorkspace"),
+    ("analysis", "app.workspaces.analysis:AnalysisWorkspace"),
 )
 
 

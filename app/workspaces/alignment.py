@@ -17,22 +17,25 @@ from PySide6.QtWidgets import (QComboBox, QFileDialog, QLabel, QLineEdit, QScrol
 from app.audio_player import AudioPlayer
 from app.commands import alignment as cmd
 from app.workspaces.alignment_actions import AlignmentActions
+from app.workspaces.alignment_review import AlignmentReview
 from app.workspaces.alignment_view import SNAP_LABELS, TIERS, AlignmentView
-from core import alignment_edit as ae
+from core.alignment import edit as ae
 from core.errors import BadInput, VisemeLabError
 from core.model import Alignment
 from core.phonetics import Inventory
+from core.spectrogram import compute_spectrogram
 from core.textgrid_io import validate_alignment
 from widgets.actions import make_action
 from widgets.spectrogram_view import SpectrogramView
 from widgets.tier_editor import TierEditor
+from widgets.mouth_view import MouthView
 from widgets.validation_panel import ValidationPanel
 from widgets.video_view import VideoView
 from widgets.waveform_view import WaveformView
 
 
 
-class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
+class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions, AlignmentReview):
     """Check and correct the phone alignment of one recording."""
 
     title = "Alignment"
@@ -62,13 +65,16 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
         self.player = AudioPlayer(self)
         self._build_widgets()
         self._build_actions()
+        self._build_review_actions()
         self.player.sigPosition.connect(self._play_position)
         self.player.sigStateChanged.connect(self._play_state)
         self.player.sigMessage.connect(lambda text: self.ctx.status(text, 6000))
         self.session.sigRecordingChanged.connect(self._on_recording)
         self.session.sigFrameChanged.connect(self._on_session_frame)
-        self.session.sigTrackChanged.connect(lambda _f: self._draw_video())
+        self.session.sigTrackChanged.connect(lambda _f: (self._draw_video(),
+                                                         self._refresh_review()))
         ctx.sigAlignmentChanged.connect(self._on_alignment_changed)
+        ctx.background.sigDone.connect(self._on_background)
         ctx.sigRecordingsChanged.connect(self._on_recordings_changed)
         ctx.sigProjectChanged.connect(lambda: self._on_recording(self.session.rec_id))
         ctx.runner.sigBusyChanged.connect(self._update_enabled)
@@ -82,7 +88,8 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
         self.tiers["phones"].known_labels = frozenset(self.inventory.phones)
         self.tiers["words"].show_time_axis(True)
         self.tiers["words"].setFixedHeight(40 + 38)
-        self.plots = [self.waveform, self.spectrogram, *self.tiers.values()]
+        self.mouth = MouthView()
+        self.plots = [self.waveform, self.spectrogram, *self.tiers.values(), self.mouth]
         for p in self.plots[1:]:
             p.link_to(self.waveform)
         self.view = self.tiers["phones"]          # the shell focuses `view` on opening a recording
@@ -98,6 +105,7 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
         self.transcript = QLineEdit()
         self.transcript.setPlaceholderText("transcript: the words spoken (used by Align)")
         self.transcript.setClearButtonEnabled(True)
+        self.transcript.setMinimumWidth(220)     # the words stay readable in a small window
         self.snap_box = QComboBox()
         for mode in ae.SNAP_MODES:
             self.snap_box.addItem(SNAP_LABELS[mode], mode)
@@ -106,7 +114,8 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
         self.toolbar = QToolBar("Alignment")
         self.toolbar.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextOnly)
         self.where = QLabel("")
-        self.where.setMinimumWidth(200)
+        self.where.setMinimumWidth(self.where.fontMetrics().horizontalAdvance(
+            "  00.000 s   frame 0000  "))     # room for the time and frame, no more
 
         plots = QWidget()
         pl = QVBoxLayout(plots)
@@ -116,6 +125,7 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
         pl.addWidget(self.spectrogram, 3)
         for t in self.tiers.values():
             pl.addWidget(t)
+        pl.addWidget(self.mouth)
         pl.addWidget(self.scroll)
         side = QSplitter(Qt.Orientation.Vertical)
         side.addWidget(self.video)
@@ -174,7 +184,8 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
                 self.act_frame_l, self.act_frame_r, self.act_tier_up, self.act_tier_down, None,
                 self.act_zoom_sel, self.act_zoom_all, self.act_zoom_in, self.act_zoom_out, None,
                 self.act_edit, self.act_split, self.act_merge, self.act_insert, self.act_delete,
-                self.act_snap, None, self.act_align, self.act_align_all, self.act_pron, None,
+                self.act_snap, None, *self.review_actions(), None,
+                self.act_align, self.act_align_all, self.act_pron, None,
                 self.act_import, self.act_export]
 
     def eventFilter(self, obj, event) -> bool:
@@ -202,6 +213,10 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
 
     def stop(self) -> None:
         self.player.stop()
+
+    def settle(self) -> None:
+        """Let the background spectrogram arrive (screenshots, tests)."""
+        self.ctx.background.settle()
 
     # ---- loading ------------------------------------------------------------------------------
     def showEvent(self, event) -> None:
@@ -253,8 +268,8 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
         elif not rec.audio:
             self.audio_error = "this recording has no audio"
         else:
-            path = self.ctx.project.media_path(rec.id, "audio")
             try:
+                path = self.ctx.project.media_path(rec.id, "audio")
                 if path is None or not path.exists():
                     raise BadInput("audio file is missing", file=str(path or rec.audio))
                 self.samples, self.sr = read_audio(path)
@@ -263,8 +278,17 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
                 self.audio_error = str(exc)
         self.waveform.set_duration(max(self.duration, 1e-3))
         self.waveform.set_audio(self.samples, self.sr or 16000, self.audio_error)
-        self.spectrogram.set_audio(self.samples, self.sr or 16000)
+        self.spectrogram.set_spectrogram(None)     # computed in the background, shown when done
+        if self.samples is not None:
+            samples, sr = self.samples, self.sr
+            self.ctx.background.submit(("spectrogram", id(self)),
+                                       lambda: (samples, compute_spectrogram(samples, sr)))
         self.player.set_audio(self.samples, self.sr or 16000)
+
+    def _on_background(self, key, result) -> None:
+        if key == ("spectrogram", id(self)) and isinstance(result, tuple) \
+                and result[0] is self.samples:     # still the audio it was computed for
+            self.spectrogram.set_spectrogram(result[1])
 
     def _on_alignment_changed(self, rec_id: str) -> None:
         if rec_id == self.rec_id and self.ctx.project is not None:
@@ -298,6 +322,7 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions):
         self.problems = [] if al is None else validate_alignment(
             al, track_end=self.duration if self.samples is not None else None)
         self.validation.set_problems(self.problems)
+        self._refresh_review()
         if al is None and self.rec_id:
             self.validation.title.setText("<b>Checks</b>  no alignment yet")
         if self.hot is not None and al is not None and self.hot not in ae.boundary_times(

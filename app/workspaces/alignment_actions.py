@@ -1,7 +1,7 @@
 """The alignment workspace's actions: keyboard and menu commands, edits, playback, files, and
 automatic alignment. A mixin of `AlignmentWorkspace`, kept apart so each module stays small.
 
-Each edit builds its command first (core.alignment_edit raises BadInput for an impossible edit,
+Each edit builds its command first (core.alignment.edit raises BadInput for an impossible edit,
 which is shown and nothing is pushed), so a refused edit leaves the project unchanged.
 """
 from __future__ import annotations
@@ -11,12 +11,12 @@ from pathlib import Path
 from PySide6.QtGui import QUndoCommand
 
 from app.commands import alignment as cmd
-from core import alignment_edit as ae
+from core.alignment import edit as ae
 from core.errors import BadInput
 
 SHORTCUTS = [
     ("Space", "play the selection (none: from the cursor) / stop"),
-    ("P", "play the interval under the cursor"), ("Shift+Space", "play from the cursor"),
+    ("Shift+P", "play the interval under the cursor"), ("Shift+Space", "play from the cursor"),
     ("Esc", "stop / clear the selection"),
     ("← / →", "previous / next boundary"), ("Alt+← / Alt+→", "nudge the boundary one frame"),
     ("Shift+← / Shift+→", "cursor one frame back / forward"), ("↑ / ↓", "phone / word tier"),
@@ -36,7 +36,7 @@ class AlignmentActions:
         A = self._action
         self.act_play = A("Play", self.toggle_play, ["Space"],
                           "Play the selection, or from the cursor / stop", "▶ Play")
-        self.act_play_interval = A("Play interval", self.play_interval, ["P"],
+        self.act_play_interval = A("Play interval", self.play_interval, ["Shift+P"],
                                    "Play the interval under the cursor", "▶ Interval")
         self.act_play_from = A("Play from cursor", self.play_from_cursor, ["Shift+Space"])
         self.act_stop = A("Stop", self.escape, ["Esc"], "Stop playback / clear the selection",
@@ -96,7 +96,8 @@ class AlignmentActions:
             self.file_bar.addAction(a)
 
     def shortcut_help(self) -> list[tuple[str, str]]:
-        return list(SHORTCUTS)
+        from app.workspaces.alignment_review import REVIEW_SHORTCUTS
+        return list(SHORTCUTS) + list(REVIEW_SHORTCUTS)
 
     # ---- guards -------------------------------------------------------------------------------
     def _editable(self) -> bool:
@@ -317,7 +318,7 @@ class AlignmentActions:
     def import_textgrid(self, path=None, phone_tier: str | None = None,
                         word_tier: str | None = None, alphabet: str = "auto") -> bool:
         """Replace the alignment by a TextGrid's (one undo step); refused files change nothing."""
-        from core.alignment_import import guess_tiers, import_textgrid
+        from core.alignment.textgrids import guess_tiers, import_textgrid
         if not self._editable():
             return False
         if path is None:                  # interactive: ask for the file, then its tiers
@@ -351,7 +352,7 @@ class AlignmentActions:
         return True
 
     def export_textgrid(self, path=None) -> bool:
-        from core.alignment_import import export_textgrid
+        from core.alignment.textgrids import export_textgrid
         if self.alignment is None:
             self.ctx.status("no alignment to export")
             return False
@@ -392,10 +393,13 @@ class AlignmentActions:
 
     def auto_align(self) -> None:
         """Align this recording's transcript in the worker; the result is one undo step."""
-        from core.alignment_project import align_recording
+        from core.alignment.project import align_recording
         if not self._editable():
             return
         project, rec_id, old = self.ctx.project, self.rec_id, self.alignment
+        if old is not None and not self.may_replace([rec_id]):
+            self.ctx.status("kept the alignment made by hand")
+            return
         try:
             pron = self._pronunciations()
         except BadInput as exc:
@@ -416,8 +420,12 @@ class AlignmentActions:
                             on_failed=lambda o: self._error(o.label, o.error, o.trace))
 
     def align_all(self) -> None:
-        """Align every recording with a transcript and audio but no alignment (one undo step)."""
-        from core.alignment_project import align_pending
+        """Align every recording with a transcript and audio but no alignment, in parallel (one
+        undo step); asks whether to align again those that have one (saying which a person
+        made)."""
+        import os
+
+        from core.alignment.project import align_batch, hand_made, plan_batch
         project = self.ctx.project
         if project is None or self.ctx.runner.busy:
             return
@@ -426,24 +434,43 @@ class AlignmentActions:
         except BadInput as exc:
             self._error("Align", exc)
             return
+        todo, skipped = plan_batch(project)
+        if skipped:
+            hand = hand_made(project, list(skipped))
+            if self.ctx.prompts.confirm(
+                    self.window(), "Align again?",
+                    f"{len(skipped)} recording(s) already have an alignment"
+                    + (f", {len(hand)} of them imported or edited by hand "
+                       f"({', '.join(hand[:5])}{' …' if len(hand) > 5 else ''})" if hand else "")
+                    + ". Align them again too, replacing it? (Edit ▸ Undo brings it back.) "
+                      "No aligns only the recordings without one."):
+                todo = todo + list(skipped)
+        if not todo:
+            self.ctx.status("every recording with a transcript is aligned")
+            return
+        old = {r: project.load_alignment(r) for r in todo}
+        jobs = max(1, min(len(todo), os.cpu_count() or 1))
 
         def apply(result) -> None:
-            done, failed = result
+            done, failed, warnings = result
             if self.ctx.project is not project:
                 return
             if done:
                 macro = QUndoCommand(f"Align {len(done)} recording(s)")
                 for rec_id, al in done.items():
-                    cmd.ReplaceAlignment(project, rec_id, None, al, f"Align {rec_id}", macro)
+                    cmd.ReplaceAlignment(project, rec_id, old.get(rec_id), al, f"Align {rec_id}",
+                                         macro)
                 self.ctx.undo_stack.push(macro)
             text = f"aligned {len(done)} recording(s)"
+            if warnings:
+                text += f"; warnings for {len(warnings)}: " + "; ".join(
+                    f"{k}: {v[0]}" for k, v in list(warnings.items())[:3])
             if failed:
                 self._error("Align", text + f"; {len(failed)} failed:\n" + "\n".join(
                     f"{k}: {v}" for k, v in failed.items()))
             else:
-                self.ctx.status(text if done else "every recording with a transcript is aligned")
-        self.ctx.runner.run("Aligning unaligned recordings",
-                            lambda job: align_pending(project, pron, job=job),
+                self.ctx.status(text, 10000)
+        self.ctx.runner.run(f"Aligning {len(todo)} recording(s)",
+                            lambda job: align_batch(project, todo, pron, job=job, jobs=jobs),
                             on_done=apply,
                             on_failed=lambda o: self._error(o.label, o.error, o.trace))
-

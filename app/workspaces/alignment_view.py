@@ -2,7 +2,7 @@
 and the video frame and interval details at the cursor. A mixin of `AlignmentWorkspace`."""
 from __future__ import annotations
 
-from core import alignment_edit as ae
+from core.alignment import edit as ae
 
 TIERS = ("phones", "words")
 SNAP_LABELS = {"off": "no snapping", "frames": "snap to video frames",
@@ -90,7 +90,7 @@ class AlignmentView:
         f = self.frame_at(self.cursor)
         sel = (f"   selection {self.selection[1] - self.selection[0]:.3f} s"
                if self.selection else "")
-        self.where.setText(f"  {self.cursor:.3f} s   frame {f}{sel}  ")
+        self.where.setText(f"  {self.cursor:.3f} s   frame {f + 1}{sel}  ")   # counted from 1
         ivs = self.tier()
         if index is None or not ivs:
             self.info.setText(f"<span style='color:#9aa0a6'>{self.audio_error}</span>"
@@ -133,7 +133,7 @@ class AlignmentView:
             size = tuple(rec.frame_size) if rec is not None and rec.frame_size else (640, 480)
             msg = (s.media_error or "no video") if self.rec_id else ""
             self.video.set_image(None, size=size, placeholder=msg)
-        self.video.set_hud([f"frame {self.frame_at(self.cursor)}  ·  {self.cursor:.3f} s"]
+        self.video.set_hud([f"frame {self.frame_at(self.cursor) + 1}  ·  {self.cursor:.3f} s"]
                            if self.rec_id else [])
 
     def _ensure_visible(self, t: float) -> None:

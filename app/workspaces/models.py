@@ -13,10 +13,14 @@ from PySide6.QtWidgets import QGroupBox, QScrollArea, QSplitter, QVBoxLayout, QW
 from app.workspaces import models_jobs as mj
 from app.workspaces.models_actions import ModelsActions
 from app.workspaces.models_loader import ModelLoader
+from app.workspaces.stale_watch import StaleWatcher
 from app.workspaces.models_panels import (STYLE, DatabasePanel, EvaluationPanel, FitPanel,
                                           ModelsPanel, TrainPanel, model_rows)
 from core.errors import BadInput
+from core.synthesis import DEFAULT_BETA
 from widgets.actions import make_action
+from widgets.importance_view import ImportanceView
+from widgets.stale_banner import StaleBanner
 from widgets.tree_browser import MemberRow, TreeBrowser
 
 SHORTCUTS = [
@@ -54,6 +58,7 @@ class ModelsWorkspace(QWidget, ModelsActions):
         self._dirty = True               # reload from the store when next shown
         self._stale = False              # redraw the fit and tree when next shown
         self._train_job = None           # the Job of our training run, while it runs
+        self._show_held_out = False      # a new model: open the fit view on a held-out utterance
         self.loader = ModelLoader(self)
         self.loader.sigLoaded.connect(self._model_loaded)
         self._build_widgets()
@@ -65,6 +70,7 @@ class ModelsWorkspace(QWidget, ModelsActions):
         ctx.sigFeaturesChanged.connect(self._on_utterance_data)
         ctx.runner.sigBusyChanged.connect(self._update_enabled)
         ctx.session.sigRecordingChanged.connect(self._follow_session)
+        self.stale = StaleWatcher(ctx, self.stale_banner, self)
         self._on_project()
 
     # ---- layout -------------------------------------------------------------------------------
@@ -92,8 +98,13 @@ class ModelsWorkspace(QWidget, ModelsActions):
         self.eval_panel = EvaluationPanel()
         self.metrics = self.eval_panel.metrics
         self.tree_browser = TreeBrowser()
+        self.importance = ImportanceView()
+        self.importance.hide()
         tree_box = QGroupBox("Tree")
-        QVBoxLayout(tree_box).addWidget(self.tree_browser)
+        self.tree_box = tree_box
+        tl = QVBoxLayout(tree_box)
+        tl.addWidget(self.tree_browser)
+        tl.addWidget(self.importance)
         for w in (self.eval_panel, tree_box):
             w.setMinimumWidth(120)
         bottom = QSplitter(Qt.Orientation.Horizontal)
@@ -113,6 +124,8 @@ class ModelsWorkspace(QWidget, ModelsActions):
         main.setSizes([natural + 2, 1000])
         lay = QVBoxLayout(self)
         lay.setContentsMargins(4, 2, 4, 4)
+        self.stale_banner = StaleBanner()          # stale database / models, one Rebuild button
+        lay.addWidget(self.stale_banner)
         lay.addWidget(main)
 
         self.db_panel.build.clicked.connect(self.build_database)
@@ -156,8 +169,10 @@ class ModelsWorkspace(QWidget, ModelsActions):
 
     # ---- workspace API ------------------------------------------------------------------------
     def set_recording(self, rec_id: str) -> None:
-        """Show utterance `rec_id` in the fit view (if it is in the database)."""
+        """Show utterance `rec_id` in the fit view (if it is in the database); the recordings
+        list highlights it, as every workspace's current recording."""
         self._ensure_loaded()
+        self.ctx.session.set_recording(rec_id)
         if rec_id in self._utt_ids:
             self.set_utterance(rec_id)
         else:
@@ -259,6 +274,26 @@ class ModelsWorkspace(QWidget, ModelsActions):
         self.loader.wait()
         QCoreApplication.processEvents()       # deliver the loaded model
 
+    def show_model_file(self, path) -> None:
+        """Show a model read from a file, not stored in the project (`gui --model M.json`):
+        fit view and tree; utterances it was not trained on count as held-out."""
+        from pathlib import Path
+
+        from core.trees import Model
+        model = Model.load(path)               # ModelError names the file and what is wrong
+        self._ensure_loaded()
+        trained_on = [str(u) for u in (model.training or {}).get("utterances", [])]
+        self.current_model = Path(path).name
+        self.model = model
+        self.meta = {"channels": list(model.channels),
+                     "split": {"train": trained_on,
+                               "test": [u for u in self._utt_ids if u not in set(trained_on)]}}
+        self.models_table.blockSignals(True)
+        self.models_table.clearSelection()
+        self.models_table.blockSignals(False)
+        self._show_held_out = True
+        self._apply_model()
+
     # ---- model selection ----------------------------------------------------------------------
     def select_model(self, name: str, force: bool = True) -> None:
         """Make stored model `name` the one the fit view, evaluation and tree show.
@@ -313,6 +348,11 @@ class ModelsWorkspace(QWidget, ModelsActions):
         """Held-out utterances first, each with its test RMSE on the current channel."""
         items = mj.utterance_items(self._utt_ids, self.meta, self.channel)
         ids = [u for u, _label in items]
+        held = set((self.meta.get("split") or {}).get("test", []))
+        if self._show_held_out and self.meta.get("split"):
+            self._show_held_out = False
+            if self.utterance not in held and held & set(ids):
+                self.utterance = ids[0]            # held-out utterances come first
         if self.utterance not in ids:
             self.utterance = ids[0] if ids else ""
         self.fit_panel.set_utterances(items, self.utterance)
@@ -367,7 +407,8 @@ class ModelsWorkspace(QWidget, ModelsActions):
         else:
             try:
                 self.fit_data = fit_plot_data(self.model, self._utterance_data(self.utterance),
-                                              self.channel, beta=float(self.meta.get("beta", 0.5)),
+                                              self.channel,
+                                              beta=float(self.meta.get("beta", DEFAULT_BETA)),
                                               model_label=self.current_model)
             except BadInput as exc:
                 msg = str(exc)
@@ -394,14 +435,28 @@ class ModelsWorkspace(QWidget, ModelsActions):
 
     # ---- tree browser -------------------------------------------------------------------------
     def _update_tree(self) -> None:
-        if self.model is None or self.channel not in self.model.channels:
+        """The tree of the channel, or for a forest what it relies on (importances)."""
+        forest = self.model is not None and not hasattr(self.model, "trees")
+        self.tree_browser.setVisible(not forest)
+        self.importance.setVisible(forest)
+        self.tree_box.setTitle("What the model uses" if forest else "Tree")
+        if forest:
+            from core.models import label
+            if hasattr(self.model, "importance_groups"):
+                self.importance.set_importances(self.model.importance_groups(),
+                                                self.model.importance_attributes(),
+                                                label(self.model.algorithm))
+            else:
+                self.importance.set_importances([], [], message=(
+                    f"{label(self.model.algorithm)}: no tree to browse"))
+        elif self.model is None or self.channel not in self.model.channels:
             self.tree_browser.set_tree(None, (), message="loading the model …"
                                        if self.current_model and self.loader.busy else "")
         else:
             self.tree_browser.set_tree(self.model.tree(self.channel), self.model.questions)
 
     def _leaf_selected(self, node: int) -> None:
-        if node < 0 or self.model is None:
+        if node < 0 or self.model is None or not hasattr(self.model, "trees"):
             self.tree_browser.set_members([])
             return
         if not self._db_index and self._db is not None:
@@ -415,6 +470,8 @@ class ModelsWorkspace(QWidget, ModelsActions):
         self.tree_browser.set_members(rows)
 
     def _show_leaf_of(self, triphone: tuple[str, str, str], quiet: bool = False) -> None:
+        if not hasattr(self.model, "leaves_for"):   # a forest or baseline: no leaves
+            return
         c = list(self.model.channels).index(self.channel)
         leaf = self.model.leaves_for([triphone])[0][c]
         self.tree_browser.select_node(leaf.node)
@@ -426,7 +483,7 @@ class ModelsWorkspace(QWidget, ModelsActions):
 
     def find_leaf(self, text: str) -> None:
         """Select the leaf the triphone `l-c+r` (or a lone phone) reaches."""
-        if self.model is None:
+        if self.model is None or not hasattr(self.model, "leaves_for"):
             return
         try:
             self._show_leaf_of(mj.parse_triphone(text))

@@ -29,16 +29,16 @@ class ModelsActions:
         if not self._can_start():
             return
         from core.project_ops import build_database
-        project = self.ctx.project
-        self.ctx.runner.run("Building the viseme database",
-                            lambda job: build_database(project, job=job),
-                            on_done=lambda rep: self.ctx.status(
-                                f"viseme database: {rep.n_trivisemes} trivisemes of "
-                                f"{rep.n_utterances} utterances"),
-                            on_failed=self._job_failed)
+        self.ctx.run_replacing("Building the viseme database",
+                               lambda p, job: build_database(p, job=job),
+                               on_done=lambda rep: self.ctx.status(
+                                   f"viseme database: {rep.n_trivisemes} trivisemes of "
+                                   f"{rep.n_utterances} utterances"),
+                               on_failed=self._job_failed)
 
     def _suggest_name(self, *_a) -> str:
-        alg = str(self.train_panel.algorithm.currentData())
+        from core.models import resolve
+        alg = resolve(str(self.train_panel.algorithm.currentData()))   # best → its family
         names = {m["name"] for m in self._models}
         k = 1
         while f"{alg} {k}" in names:
@@ -66,6 +66,7 @@ class ModelsActions:
                 return
             final = unique_name([m["name"] for m in project.models()], res.name)
             self._model_cache[final] = (res.meta["sha"], res.model)
+            self._show_held_out = True        # the fit view opens on a held-out utterance
             self.ctx.undo_stack.push(AddModel(project, final, res.model_json, res.meta))
             self.train_panel.name.clear()
             self.ctx.status(f"trained {final}: test RMSE "

@@ -9,7 +9,7 @@ from PySide6.QtCore import QObject, QThreadPool, Signal
 
 
 class ModelLoader(QObject):
-    """Loads `core.trees.Model`s by name in a one-thread pool; emits sigLoaded on the GUI thread."""
+    """Loads models of any family by name in a one-thread pool; emits sigLoaded on the GUI thread."""
 
     sigLoaded = Signal(str, str, object, str)   # name, sha, Model (None on error), error text
 
@@ -29,9 +29,9 @@ class ModelLoader(QObject):
         self._pool.start(lambda: self._run(project, name, sha))
 
     def _run(self, project, name: str, sha: str) -> None:
-        from core.trees import Model
+        from core.models import load_model_text
         try:
-            model = Model.from_json(project.load_model(name), file=f"model {name}")
+            model = load_model_text(project.load_model(name), file=f"model {name}")
             self.sigLoaded.emit(name, sha, model, "")
         except Exception as exc:  # a closed project, a damaged model: say so, never crash
             self.sigLoaded.emit(name, sha, None, str(exc))

@@ -13,14 +13,23 @@ from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFormLayout, QGroupBox
                                QWidget)
 
 from app.workspaces.models_jobs import SUBSETS, TrainSettings
+from core.evaluation import GRID_STEP
+from core.synthesis import DEFAULT_BETA
 from core.trees import TreeParams
 from widgets.actions import make_action
 from widgets.fit_plot import FitPlot
 from widgets.metrics_table import MetricsTable, ModelRow, ModelTable, fmt
 
-ALGORITHMS = (("md-cart", "MD-CART", "split with the largest deviation improvement ΔD"),
-              ("km-cart", "KM-CART", "split with the largest information gain on 2-means clusters"),
-              ("ss-cart", "SS-CART", "split with the largest Gaussian log-likelihood gain (εI-regularised)"))
+def algorithm_items() -> list[tuple[str, str, str]]:
+    """(name, label, tooltip) of every family the Train panel offers, `best` first."""
+    from core.models import BEST, FAMILIES, label
+    items = [("best", label("best"), f"the experiment suite's choice ({BEST}): "
+              f"{FAMILIES[BEST].description}")]
+    items += [(f.name, f.label, f.description) for f in FAMILIES.values()]
+    return items
+
+
+ALGORITHMS = tuple(algorithm_items())
 MUTED = "#8a8f98"
 STYLE = """
 QGroupBox { border: 1px solid #30343c; border-radius: 4px; margin-top: 16px; padding: 6px 6px 6px 6px; }
@@ -141,14 +150,23 @@ class TrainPanel(QGroupBox):
         self._algorithm_changed()
 
     def _algorithm_changed(self, *_a) -> None:
-        self.eps.setEnabled(self.algorithm.currentData() == "ss-cart")
+        from core.models import THESIS, family
+        fam = family(str(self.algorithm.currentData()))
+        self.eps.setEnabled(fam.name == "ss-cart")
+        self.improvement.setEnabled(fam.name in THESIS)
+        self.occupancy.setEnabled(fam.name != "static")
+        occ = fam.make_params().as_dict().get("min_occupancy")
+        if occ is not None:                  # each family's own default leaf size
+            self.occupancy.setValue(int(occ))
 
     def settings(self) -> TrainSettings:
-        """The settings as entered (TreeParams.validate raises BadInput on a bad one)."""
-        params = TreeParams(int(self.occupancy.value()), float(self.improvement.value()),
-                            float(self.eps.value()), int(self.seed.value())).validate()
-        return TrainSettings(str(self.algorithm.currentData()), params,
-                             self.test_pct.value() / 100.0, int(self.seed.value()))
+        """The settings as entered, checked now (BadInput on a bad one)."""
+        from core.models import make_params
+        alg = str(self.algorithm.currentData())
+        params = make_params(alg, min_occupancy=int(self.occupancy.value()),
+                             min_improvement=float(self.improvement.value()),
+                             eps_rel=float(self.eps.value()), seed=int(self.seed.value()))
+        return TrainSettings(alg, params, self.test_pct.value() / 100.0, int(self.seed.value()))
 
     def set_running(self, running: bool) -> None:
         self.train.setText("Cancel training" if running else "Train")
@@ -196,7 +214,7 @@ class EvaluationPanel(QGroupBox):
         self.subset.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
         self.evaluate = QPushButton("Evaluate")
         self.evaluate.setToolTip("Score the model on the chosen list, beside the static viseme "
-                                 "baseline (Ctrl+E)")
+                                 "and DecisionTreeRegressor baselines (Ctrl+E)")
         self.metrics = MetricsTable()
         self.note = QLabel("")
         self.note.setWordWrap(True)
@@ -223,17 +241,23 @@ class EvaluationPanel(QGroupBox):
         if res is None:
             self.note.setText(_muted("not evaluated on this list yet: press Evaluate (Ctrl+E)"))
             return
-        note = (f"{res.get('n_utterances', 0)} utterance(s) · β {res.get('beta', 0.5):g} · "
-                f"{1000 * float(res.get('grid_step', 0.0024)):.1f} ms grid")
+        note = (f"{res.get('protocol', 'thesis')} protocol · "
+                f"{res.get('n_utterances', 0)} utterance(s) · β {res.get('beta', DEFAULT_BETA):g} · "
+                f"{1000 * float(res.get('grid_step', GRID_STEP)):.1f} ms grid")
         if res.get("skipped"):
             note += f" · {len(res['skipped'])} skipped (no data)"
-        base = res.get("baseline")
-        if base:
+        bases = res.get("baselines") or ([res["baseline"]] if res.get("baseline") else [])
+        m = (res.get("summary") or {}).get("rmse")
+        for base in bases:
             b = base["summary"].get("rmse")
-            m = (res.get("summary") or {}).get("rmse")
             gain = f" — model {100 * (m - b) / b:+.1f} % RMSE" if b and m is not None else ""
-            note += (f"<br>static viseme baseline: RMSE {fmt(b)}, "
+            note += (f"<br>{html.escape(base['label'])} baseline: RMSE {fmt(b)}, "
                      f"R² {fmt(base['summary'].get('r2'))}{gain}")
+        seen = res.get("seen_in_training") or []
+        if seen:
+            note += (f"<br><b style='color:#e0a040'>seen in training: {len(seen)} of "
+                     f"{res.get('n_utterances', 0)} utterances were training data; these "
+                     "figures flatter the model</b>")
         self.note.setText(_muted(note))
 
 

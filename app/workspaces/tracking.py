@@ -8,12 +8,17 @@ from __future__ import annotations
 import numpy as np
 from PySide6.QtCore import Qt, QTimer
 from PySide6.QtGui import QAction
-from PySide6.QtWidgets import (QComboBox, QLabel, QListWidget, QListWidgetItem, QSplitter,
-                               QToolBar, QVBoxLayout, QWidget)
+from PySide6.QtWidgets import (QComboBox, QHBoxLayout, QLabel, QListWidget, QListWidgetItem,
+                               QSplitter, QToolBar, QVBoxLayout, QWidget)
 
 from app.commands.tracking import (AcceptPoints, Group, MoveMarker, ReplaceTrack,
-                                   changed_frames)
+                                   SetTrackingMethod, changed_frames)
 from app.workspaces import tracking_jobs as tj
+from app.workspaces.tracking_method import MethodMixin
+from core.errors import BadInput
+from core.model import PointStatus
+from core.tracking.method import METHODS
+from core.tracking.review import review_frames, review_row
 from widgets.actions import make_action
 from widgets.flag_list import FlagList
 from widgets.timeline import STATUS_NAMES, Timeline
@@ -26,12 +31,27 @@ SHORTCUTS = [
     ("Shift+← / Shift+→", "10 frames back / forward"), ("N / P", "next / previous flagged frame"),
     ("1 – 6", "select a marker"), ("Alt+arrows", "nudge the marker 0.5 px"),
     ("R", "re-track forward from this frame"), ("I", "interpolate the gap"),
-    ("A", "accept the flagged frame"),
+    ("A", "accept the points to review on this frame"),
     ("Ctrl+click", "put the selected marker there"), ("wheel / drag", "zoom / pan the video"), ("F / Z", "whole frame / zoom to markers"),
 ]
 
 
-class TrackingWorkspace(QWidget):
+def frame_text(frame: int, n_frames: int) -> str:
+    """A frame as the user counts it, from 1: index 14 of 59 frames is "frame 15 / 59"."""
+    return f"frame {int(frame) + 1} / {int(n_frames)}"
+
+
+def is_imported(track) -> bool:
+    """True when the track's AUTO points came from a file, not from the tracker.
+
+    An imported CSV without confidences gives every present AUTO point confidence 1 exactly;
+    the tracker's confidences vary from point to point, so a whole track of 1.0 is a file's.
+    """
+    auto = (track.status == PointStatus.AUTO) & np.isfinite(track.xy).all(axis=2)
+    return bool(auto.any()) and bool((track.conf[auto] == 1.0).all())
+
+
+class TrackingWorkspace(MethodMixin, QWidget):
     """Correct tracked markers frame by frame."""
 
     title = "Tracking"
@@ -42,6 +62,7 @@ class TrackingWorkspace(QWidget):
         self.session = ctx.session
         self.plot_mode = "marker"
         self._fit_pending = False      # zoom to the markers once the new recording's track shows
+        self._imported = False         # the track's AUTO points came from a file, not the tracker
         self._build_widgets()
         self._build_actions()
         self.play_timer = QTimer(self)
@@ -55,6 +76,8 @@ class TrackingWorkspace(QWidget):
         ctx.runner.sigBusyChanged.connect(self._update_enabled)
         ctx.sigProjectChanged.connect(self._update_enabled)
         ctx.sigProjectChanged.connect(self._draw)
+        ctx.sigProjectChanged.connect(self._show_method)
+        ctx.sigRecordingsChanged.connect(self._show_method)   # a method chosen, or undone
         self._on_recording(s.rec_id)
 
     # ---- layout -------------------------------------------------------------------------------
@@ -73,13 +96,30 @@ class TrackingWorkspace(QWidget):
         self.toolbar.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextOnly)
         self.frame_label = QLabel("")
         self.frame_label.setMinimumWidth(190)
+        self.method_choice = QComboBox()
+        self.method_choice.addItems(list(METHODS))
+        self.method_choice.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
+        self.method_choice.setToolTip("Tracking method of this recording: white face markers, "
+                                      "or face landmarks (markerless, MediaPipe)")
+        self.method_choice.activated.connect(self._method_chosen)
+        self.method_note = QLabel("")
+        self._guesses: dict[tuple[str, str], str] = {}   # (project, rec_id) -> method seen
 
         right = QWidget()
+        right.setMinimumWidth(290)       # the flag list's reasons keep a column to wrap in
         rl = QVBoxLayout(right)
         rl.setContentsMargins(6, 0, 0, 0)
-        rl.addWidget(QLabel("<b>Markers</b>  (1–6)"))
+        row = QHBoxLayout()                   # one row: the panel is no taller than before
+        title = QLabel("<b>Markers</b>  (1–6)")
+        self.method_choice.setMaximumHeight(title.sizeHint().height())
+        row.setContentsMargins(0, 0, 0, 0)
+        row.addWidget(title)
+        row.addStretch(1)
+        row.addWidget(self.method_note)
+        row.addWidget(self.method_choice)
+        rl.addLayout(row)
         rl.addWidget(self.marker_list)
-        self.flag_title = QLabel("<b>Flagged frames</b>")
+        self.flag_title = QLabel("<b>To review</b>")
         rl.addWidget(self.flag_title)
         rl.addWidget(self.flags, 1)
         rl.addWidget(QLabel("<b>Plot</b>"))
@@ -120,10 +160,17 @@ class TrackingWorkspace(QWidget):
         self.view.sigMarkerDragFinished.connect(self._drag_finished)
         self.view.sigPlaceRequested.connect(self._place_selected)
         self.timeline.sigFrameRequested.connect(self.session.set_frame)
+        self.timeline.sigResized.connect(self._align_timeline)
+        self.plot.sigViewResized.connect(self._align_timeline)
         self.flags.sigFrameRequested.connect(self.session.set_frame)
         self.plot.sigFrameRequested.connect(self.session.set_frame)
         self.marker_list.currentRowChanged.connect(self.session.select_marker)
         self.plot_choice.currentIndexChanged.connect(self._plot_mode_changed)
+
+    def _align_timeline(self) -> None:
+        """Line the status timeline's time axis up with the trajectory plot's, pixel for pixel."""
+        if self.timeline.isVisible() and self.plot.isVisible():
+            self.timeline.set_margins(*self.plot.x_margins_in(self.timeline))
 
     def _action(self, text: str, slot, keys=(), tip: str = "", short: str = "") -> QAction:
         return make_action(self, text, slot, keys, tip, short)
@@ -148,7 +195,8 @@ class TrackingWorkspace(QWidget):
                                        "Interpolate the gap of missing/flagged frames here",
                                        "Interpolate")
         self.act_accept = self._action("Accept flagged frame", self.accept_frame, ["A"],
-                                       "Accept the flagged points of this frame", "Accept")
+                                       "Accept this frame's flagged and interpolated points",
+                                       "Accept")
         self.act_track_untracked = self._action("Track untracked", self.track_untracked, [],
                                                 "Run tracking on every untracked recording",
                                                 "Track untracked")
@@ -199,6 +247,7 @@ class TrackingWorkspace(QWidget):
         self.view.fit()
         self._fit_pending = True
         self.plot.set_fps(s.fps)
+        self._show_method()
         self._draw()
         self._update_enabled()
 
@@ -210,10 +259,12 @@ class TrackingWorkspace(QWidget):
             self.plot.clear()
             self.marker_list.clear()
         else:
-            self.timeline.set_status(t.status, s.fps, t.markers)
+            self._imported = is_imported(t)
+            self.timeline.set_status(t.status, s.fps, t.markers, t.times,
+                                     review=review_frames(t))
             rows = s.flag_rows()
             self.flags.set_rows(rows)
-            self.flag_title.setText(f"<b>Flagged frames</b>  ({len(rows)})")
+            self.flag_title.setText(f"<b>To review</b>  ({len(rows)} frames)")
             if self.marker_list.count() != len(t.markers):
                 self.marker_list.blockSignals(True)
                 self.marker_list.clear()
@@ -303,19 +354,23 @@ class TrackingWorkspace(QWidget):
             self.frame_label.setText("")
             return
         n = s.n_frames
-        head = f"{s.rec_id}   frame {s.frame} / {max(n - 1, 0)}   {s.time_of(s.frame):.2f} s"
-        self.frame_label.setText(f"  frame {s.frame} / {max(n - 1, 0)}  "
-                                 f"({s.time_of(s.frame):.2f} s)  ")
+        shown = frame_text(s.frame, n)      # 1-based, as a player counts: "frame 1 / 59"
+        head = f"{s.rec_id}   {shown}   {s.time_of(s.frame):.2f} s"
+        self.frame_label.setText(f"  {shown}  ({s.time_of(s.frame):.2f} s)  ")
         lines = [head]
         if t is not None and 0 <= s.frame < t.n_frames and 0 <= s.selected < len(t.markers):
             st = int(t.status[s.frame, s.selected])
             xy = t.xy[s.frame, s.selected]
             pos = "—" if np.isnan(xy).any() else f"({xy[0]:.1f}, {xy[1]:.1f})"
-            lines.append(f"{s.selected + 1} {t.markers[s.selected]}  {pos}  {STATUS_NAMES[st]}  "
-                         f"conf {float(t.conf[s.frame, s.selected]):.2f}")
-            reasons = [r for row in s.flag_rows() if row.frame == s.frame for r in row.reasons]
-            if reasons:
-                lines.append("flagged: " + "; ".join(reasons))
+            if st == PointStatus.AUTO and self._imported:
+                how = "imported (no tracker confidence)"
+            else:
+                how = f"{STATUS_NAMES[st]}  conf {float(t.conf[s.frame, s.selected]):.2f}"
+            lines.append(f"{s.selected + 1} {t.markers[s.selected]}  {pos}  {how}")
+            row = review_row(t, s.frame)
+            if row is not None:
+                lines.append("to review:")
+                lines.extend(f"  {who}: {', '.join(rs)}" for who, rs in row.reasons)
         elif t is None:
             lines.append("not tracked: use “Track untracked”")
         self.view.set_hud(lines)
@@ -349,7 +404,7 @@ class TrackingWorkspace(QWidget):
         f = self.session.next_flagged(direction)
         if f is None:
             self.ctx.status("no more flagged frames " + ("after" if direction > 0 else "before")
-                            + f" frame {self.session.frame}")
+                            + f" frame {self.session.frame + 1}")
         else:
             self.session.set_frame(f)
 
@@ -396,7 +451,8 @@ class TrackingWorkspace(QWidget):
             return
         cmd = AcceptPoints(self.ctx.project, s.rec_id, s.track, s.frame)
         if cmd.empty:
-            self.ctx.status(f"frame {s.frame} has no flagged points")
+            self.ctx.status(f"frame {s.frame + 1} has nothing to accept (a missing point "
+                            "needs a position first: Ctrl+click or drag it)")
             return
         self.ctx.undo_stack.push(cmd)
 
@@ -407,7 +463,7 @@ class TrackingWorkspace(QWidget):
             return
         gap = tj.gap_around(s.track, s.frame)
         if not gap:
-            self.ctx.status(f"frame {s.frame} is not in a gap (no missing or flagged points)")
+            self.ctx.status(f"frame {s.frame + 1} is not in a gap (no missing or flagged points)")
             return
         new = interpolate_gaps(s.track.copy(), frames=gap)
         self.ctx.undo_stack.push(ReplaceTrack(self.ctx.project, s.rec_id, s.track, new,
@@ -417,37 +473,66 @@ class TrackingWorkspace(QWidget):
         s = self.session
         if self.ctx.project is None or not s.rec_id:
             return None
-        path = self.ctx.project.media_path(s.rec_id, "video")
+        try:
+            path = self.ctx.project.media_path(s.rec_id, "video")
+        except BadInput:
+            path = None
         if path is None or not path.exists():
             self.ctx.status("the video is missing: relink it first (File ▸ Relink media)")
             return None
         return path
 
     def retrack_forward(self) -> None:
-        self._retrack(self.session.frame, f"Re-track forward from frame {self.session.frame}")
+        self._retrack(self.session.frame, f"Re-track forward from frame {self.session.frame + 1}")
 
     def retrack_whole(self) -> None:
         self._retrack(0, "Re-track whole recording")
 
     def _retrack(self, frame: int, label: str) -> None:
+        from core.errors import BadInput
+        from core.tracking.method import check_fits, worse_than
         s = self.session
         if not self._editable():
             return
         video = self._video_path()
         if video is None:
             return
+        method = self.method()[0]
+        try:
+            question = check_fits(video, method)
+        except BadInput as exc:                  # e.g. markers on a markerless video: refused
+            self.ctx.status(f"{label}: refused — {exc.message}")
+            self.ctx.prompts.error(self.window(), f"{label} refused", str(exc))
+            return
+        if question and not self.ctx.prompts.confirm(self.window(), label, question):
+            self.ctx.status(f"{label}: not started")
+            return
         rec_id, old, project = s.rec_id, s.track.copy(), self.ctx.project
+        label = f"{label} ({method})"
 
         def apply(new) -> None:
             if self.ctx.project is not project:
                 return
             now = project.load_markers(rec_id)
             if now is None or changed_frames(old, now):   # e.g. an undo while it ran
-                self.ctx.status(f"{label}: the track changed meanwhile; result not applied")
+                self._later_status(f"{label}: the track changed meanwhile; result not applied")
+                return
+            why = worse_than(old, new)
+            if why and not self.ctx.prompts.confirm(
+                    self.window(), label, f"The re-tracked result looks worse: {why}.\n"
+                    "Replace the current track with it? (Undo brings the current one back.)"):
+                self._later_status(f"{label}: not applied, the current track is kept")
                 return
             self.ctx.undo_stack.push(ReplaceTrack(project, rec_id, old, new, label))
-        self.ctx.runner.run(label, lambda job: tj.retrack_from(video, old, frame, "forward", job),
+            n = int(review_frames(new).sum())
+            self._later_status(f"{label}: applied; {n} frame(s) to review")
+        self.ctx.runner.run(label, lambda job: tj.retrack_from(video, old, frame, "forward", job,
+                                                               method),
                             on_done=apply, on_failed=self._job_failed)
+
+    def _later_status(self, text: str) -> None:
+        """A status message shown after the runner's own "…: finished"."""
+        QTimer.singleShot(0, self, lambda: self.ctx.status(text, 8000))
 
     def track_untracked(self) -> None:
         project = self.ctx.project
@@ -456,25 +541,39 @@ class TrackingWorkspace(QWidget):
         tasks = []
         for rec in project.recordings():
             track = project.load_markers(rec.id)
-            path = project.media_path(rec.id, "video") if rec.video else None
+            try:
+                path = project.media_path(rec.id, "video") if rec.video else None
+            except BadInput:         # a path leading out of the project: asked for on open
+                path = None
             if not tj.is_tracked(track) and path is not None and path.exists():
-                tasks.append(tj.TrackTask(rec.id, path, track))
+                method = project.tracking_method(rec.id)
+                tasks.append(tj.TrackTask(rec.id, path, track, method))
         if not tasks:
             self.ctx.status("every recording with a video is tracked already")
             return
 
-        def apply(results) -> None:
+        def apply(outcome) -> None:
+            results, failed = outcome
             if self.ctx.project is not project:
                 return
             # a recording tracked meanwhile (another window, an undo) keeps what it has
-            results = [(t, new) for t, new in results
+            results = [(t, new, m) for t, new, m in results
                        if not tj.is_tracked(project.load_markers(t.rec_id))]
             if results:
-                self.ctx.undo_stack.push(Group(f"Track {len(results)} recording(s)", [
-                    ReplaceTrack(project, t.rec_id, t.old, new, f"Track {t.rec_id}")
-                    for t, new in results]))
+                cmds = [ReplaceTrack(project, t.rec_id, t.old, new, f"Track {t.rec_id}")
+                        for t, new, _m in results]
+                cmds += [SetTrackingMethod(project, t.rec_id, m) for t, _n, m in results
+                         if t.method is None]           # remember the method it was tracked with
+                self.ctx.undo_stack.push(Group(f"Track {len(results)} recording(s)", cmds))
+            msg = f"tracked {len(results)} recording(s)"
+            if failed:
+                msg += f"; {len(failed)} could not be tracked: {', '.join(failed)}"
+                text = "\n\n".join(f"{rid}: {why}" for rid, why in failed.items())
+                self.ctx.prompts.error(self.window(), f"Track {len(tasks)} recording(s)", text)
+            self._later_status(msg)
+        jobs = tj.default_jobs(len(tasks))
         self.ctx.runner.run(f"Track {len(tasks)} recording(s)",
-                            lambda job: tj.track_many(tasks, job), on_done=apply,
+                            lambda job: tj.track_many(tasks, job, jobs), on_done=apply,
                             on_failed=self._job_failed)
 
     def _job_failed(self, outcome) -> None:

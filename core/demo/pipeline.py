@@ -20,7 +20,8 @@ from ..jobs import Job
 from .corpus import GENERATOR, generate_corpus, is_demo_corpus
 
 REPORT_GENERATOR = "visemelab demo-run"
-ALGORITHMS = ("md-cart", "km-cart", "ss-cart")
+ALGORITHMS = ("best", "md-cart", "km-cart", "ss-cart", "dtr", "static")
+"""What the demo trains: the recommended model, the thesis's three trees, the two baselines."""
 CORPUS_SUBDIR = "corpus"
 PROJECT_NAME = "demo.vlab"
 
@@ -239,34 +240,53 @@ def split_ids(ids: list[str]) -> tuple[list[str], list[str]]:
 
 
 def _trees_stage(st: Stage, proj_path: Path, job: Job) -> None:
+    """Train `best`, the thesis's trees and the two baselines (DecisionTreeRegressor, static
+    viseme) on the same training list and score them on the same held-out list."""
+    from ..staleness import stamp_model_meta
     from ..store import Project
     _need("core.phonetics", "question_set")   # the trees ask its questions
-    train = _need("core.trees", "train")
+    models = _need("core.models", "train_model")
     evaluate = _need("core.evaluation", "evaluate")
+    from ..models import BEST, label, model_text
+    from ..models.workflow import project_groups, split_ids as repeat_safe_split
     with Project.open(proj_path) as p:
-        db = p.load_viseme_db()
+        db, db_version = p.load_viseme_db_versioned()
         if db is None or len(db) == 0:
             raise _Skip("skipped: the database is empty")
         ids = db.utterance_ids()
         if len(ids) < 2:
             raise _Skip("skipped: needs at least 2 utterances (train and test)")
         train_ids, test_ids = split_ids(ids)
+        groups = project_groups(p)
+        if any(groups.get(a) == groups.get(b) for a in train_ids for b in test_ids):
+            train_ids, test_ids = repeat_safe_split(ids, 0.25, 0, groups)
+        train_utts = [p.utterance(i) for i in train_ids]
         test_utts = [p.utterance(i) for i in test_ids]
         rows = {}
         for alg in ALGORITHMS:
-            model = train(db.subset(train_ids), alg, job=job)
-            p.save_model(f"demo-{alg}", model.to_json(),
-                         {"algorithm": alg, "train": train_ids, "source": REPORT_GENERATOR})
+            family = BEST if alg == "best" else alg
+            model = models(family, train_utts, db=db.subset(train_ids), job=job,
+                           database_version=db_version)
+            p.save_model(f"demo-{alg}", model_text(model),
+                         stamp_model_meta({"algorithm": family, "requested": alg,
+                                           "train": train_ids, "source": REPORT_GENERATOR},
+                                          db_version))
             res = evaluate(model, test_utts, label=alg, job=job)
             p.save_evaluation(f"demo-{alg}", res.as_dict())
             rmse = res.channel_mean("rmse")
-            leaves = sum(len(model.tree(c).leaves) for c in model.channels)
-            rows[alg] = {"rmse": {c: _r(v) for c, v in zip(res.channels, rmse)},
+            trees = getattr(model, "trees", None)
+            leaves = sum(len(t.leaves) for t in trees) if trees else None
+            rows[alg] = {"label": label(alg), "rmse": {c: _r(v) for c, v in zip(res.channels, rmse)},
                          "mean_rmse": _r(res.mean("rmse")), "mean_r": _r(res.mean("r")),
-                         "leaves": int(leaves)}
+                         "mean_uai": _r(res.mean("uai")), "leaves": leaves,
+                         "baseline": alg in ("dtr", "static")}
+        peer = rows.get("dtr", {}).get("mean_rmse")
+        for row in rows.values():
+            row["x_dtr"] = _r(row["mean_rmse"] / peer) if peer and row["mean_rmse"] else None
         st.data = {"train": train_ids, "test": test_ids, "channels": list(db.channels),
-                   "models": rows}
-        st.note = f"trained on {len(train_ids)} utterances, evaluated on {len(test_ids)}"
+                   "models": rows, "protocol": "thesis"}
+        st.note = (f"trained on {len(train_ids)} utterances, evaluated on {len(test_ids)} "
+                   "(thesis protocol); baselines: DecisionTreeRegressor and the static viseme")
 
 
 def _r(v) -> float | None:
@@ -355,13 +375,18 @@ def _md_database(d: dict) -> list[str]:
 
 def _md_trees(d: dict) -> list[str]:
     chans = d["channels"]
-    out = [f"Test utterances: {', '.join(d['test'])}. RMSE (pixels) per channel:", "",
-           "| model | " + " | ".join(chans) + " | mean | r | leaves |",
-           "|---" * (len(chans) + 4) + "|"]
+    out = [f"Test utterances: {', '.join(d['test'])} ({d.get('protocol', 'thesis')} protocol). "
+           "RMSE (pixels) per channel; × DTR = mean RMSE over DecisionTreeRegressor's "
+           "(the baselines are marked):", "",
+           "| model | " + " | ".join(chans) + " | mean | × DTR | r | UAI | leaves |",
+           "|---" * (len(chans) + 6) + "|"]
     for alg, row in d["models"].items():
         cells = [_fmt(row["rmse"].get(c)) for c in chans]
-        out.append(f"| {alg} | " + " | ".join(cells) +
-                   f" | {_fmt(row['mean_rmse'])} | {_fmt(row['mean_r'])} | {row['leaves']} |")
+        name = row.get("label", alg) + (" *(baseline)*" if row.get("baseline") else "")
+        leaves = "–" if row.get("leaves") is None else str(row["leaves"])
+        out.append(f"| {name} | " + " | ".join(cells) +
+                   f" | {_fmt(row['mean_rmse'])} | {_fmt(row.get('x_dtr'))} | "
+                   f"{_fmt(row['mean_r'])} | {_fmt(row.get('mean_uai'))} | {leaves} |")
     return out
 
 
@@ -405,9 +430,9 @@ def summary_lines(rep: RunReport) -> list[str]:
         if st.status == "ok" and name == "trees":
             best = min(st.data["models"].items(),
                        key=lambda kv: kv[1]["mean_rmse"] if kv[1]["mean_rmse"] is not None else 1e9)
-            out.append("trees: mean RMSE " + ", ".join(
+            out.append("models: mean RMSE " + ", ".join(
                 f"{a} {_fmt(r['mean_rmse'])}" for a, r in st.data["models"].items())
-                + f" px (best {best[0]})")
+                + f" px (lowest: {best[0]}; baselines dtr and static)")
         elif st.status == "ok":
             out.append(f"tracking: median error {_fmt(st.data['median_px'])} px on {st.data['video']}")
         else:

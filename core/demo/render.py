@@ -68,11 +68,17 @@ def _light_and_noise(w: int, h: int) -> tuple[np.ndarray, list[tuple[np.ndarray,
 
 
 class _Painter:
-    """Draws one frame of the face from its six marker positions."""
+    """Draws one frame of the face from its six marker positions.
 
-    def __init__(self, size: tuple[int, int], first: np.ndarray) -> None:
+    The colours are class attributes so that a subclass (core/demo/conditions.py) can vary them.
+    """
+
+    SKIN, SKIN_DARK, HAIR, LIP, MOUTH, TEETH, HAND = SKIN, SKIN_DARK, HAIR, LIP, MOUTH, TEETH, HAND
+
+    def __init__(self, size: tuple[int, int], first: np.ndarray,
+                 geo: FaceGeometry | None = None) -> None:
         self.w, self.h = size
-        self.geo = FaceGeometry.for_size(size)
+        self.geo = geo or FaceGeometry.for_size(size)
         self.s = self.geo.px_per_mm
         self.background = self._background(first)
         self.light, self.noise = _light_and_noise(self.w, self.h)
@@ -111,29 +117,30 @@ class _Painter:
         deg = np.degrees(ang)
         chin_l = local(chin)
         # neck, hair, face, jaw
-        _poly(img, np.array([P(-27, 30), P(27, 30), P(29, 112), P(-29, 112)]), SKIN_DARK)
-        _ellipse(img, P(0, -66), (76 * s, 62 * s), deg, HAIR)
-        _ellipse(img, P(-69, -8), (8 * s, 15 * s), deg, SKIN_DARK)
-        _ellipse(img, P(69, -8), (8 * s, 15 * s), deg, SKIN_DARK)
-        _ellipse(img, P(0, -22), (68 * s, 84 * s), deg, SKIN)
+        _poly(img, np.array([P(-27, 30), P(27, 30), P(29, 112), P(-29, 112)]), self.SKIN_DARK)
+        _ellipse(img, P(0, -66), (76 * s, 62 * s), deg, self.HAIR)
+        _ellipse(img, P(-69, -8), (8 * s, 15 * s), deg, self.SKIN_DARK)
+        _ellipse(img, P(69, -8), (8 * s, 15 * s), deg, self.SKIN_DARK)
+        _ellipse(img, P(0, -22), (68 * s, 84 * s), deg, self.SKIN)
         jaw_b = max(chin_l[1] + 10.0, 30.0)
-        _ellipse(img, P(0, 8), (57 * s, (jaw_b - 8) * s), deg, SKIN)
-        _ellipse(img, P(0, -78), (60 * s, 28 * s), deg, HAIR)
+        _ellipse(img, P(0, 8), (57 * s, (jaw_b - 8) * s), deg, self.SKIN)
+        _ellipse(img, P(0, -78), (60 * s, 28 * s), deg, self.HAIR)
         # eyes and brows
         for side in (-1, 1):
             _ellipse(img, P(30 * side, -38), (11 * s, 4.8 * s), deg, (170, 180, 190))
             _ellipse(img, P(30 * side, -38), (4.2 * s, 4.2 * s), 0, (62, 78, 96))
             _ellipse(img, P(30 * side, -38), (1.8 * s, 1.8 * s), 0, (25, 25, 30))
-            _ellipse(img, P(30 * side, -50), (12 * s, 2.2 * s), deg - 4 * side, HAIR)
+            _ellipse(img, P(30 * side, -50), (12 * s, 2.2 * s), deg - 4 * side, self.HAIR)
             _ellipse(img, P(5.5 * side, 2.5), (3.2 * s, 1.7 * s), deg, (70, 92, 140))
-        _poly(img, np.array([P(-2.5, -36), P(-1.0, -36), P(-5.0, -3), P(-6.5, -3.5)]), SKIN_DARK)
+        _poly(img, np.array([P(-2.5, -36), P(-1.0, -36), P(-5.0, -3), P(-6.5, -3.5)]),
+              self.SKIN_DARK)
         self._lips(img, local(top), local(bottom), local(left), local(right), P)
         for x, y in xy:
             self._marker(img, x, y)
         for m, angle in occluded:
             p = xy[m]
             centre = p + (FINGER[1] - FINGER[2]) * s * np.array([np.sin(angle), np.cos(angle)])
-            _ellipse(img, centre, (FINGER[0] * s, FINGER[1] * s), -np.degrees(angle), HAND)
+            _ellipse(img, centre, (FINGER[0] * s, FINGER[1] * s), -np.degrees(angle), self.HAND)
         img = cv2.multiply(img, self.light, scale=1.0 / 255)
         img = cv2.GaussianBlur(img, (0, 0), self.blur)
         if gain is not None:
@@ -162,12 +169,13 @@ class _Painter:
         def pix(ys: np.ndarray) -> np.ndarray:
             return np.array([P(a, b) for a, b in zip(x, ys)])
 
-        _poly(img, np.vstack([pix(up_out), pix(lo_out)[::-1]]), LIP)
+        _poly(img, np.vstack([pix(up_out), pix(lo_out)[::-1]]), self.LIP)
         h = float(lo_in[n // 2] - up_in[n // 2])
         if h * self.s > 0.4:
-            _poly(img, np.vstack([pix(up_in), pix(lo_in)[::-1]]), MOUTH)
+            _poly(img, np.vstack([pix(up_in), pix(lo_in)[::-1]]), self.MOUTH)
             k_up = min(0.45, 2.4 / h)
-            _poly(img, np.vstack([pix(up_in), pix(up_in + k_up * (lo_in - up_in))[::-1]]), TEETH)
+            _poly(img, np.vstack([pix(up_in), pix(up_in + k_up * (lo_in - up_in))[::-1]]),
+                  self.TEETH)
             k_lo = min(0.22, 1.1 / h)
             _poly(img, np.vstack([pix(lo_in - k_lo * (lo_in - up_in)), pix(lo_in)[::-1]]),
                   (150, 162, 172))

@@ -7,16 +7,10 @@ no audio is written.
 """
 from __future__ import annotations
 
-import base64
-import ctypes
-import ctypes.util
 import difflib
 import json
-import subprocess
-import sys
 from dataclasses import dataclass, field
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
@@ -210,23 +204,16 @@ def duration_plan(sentence: Sentence, rng: np.random.Generator, lead: float = 0.
 
 # ---------------------------------------------------------------------------------------------
 # espeak-ng through its shared library (phoneme events give the exact phone timing), in a
-# fresh process per utterance: the library carries state between calls (see espeak_worker.py)
+# fresh process per utterance: the library carries state between calls. The machinery is
+# core.tts's (one worker, core/espeak_worker.py); the demo speaks phoneme strings through it.
 
-WORKER = Path(__file__).with_name("espeak_worker.py")
-_AVAILABLE: bool | None = None
+DEMO_HINT = "reinstall espeak-ng, or generate the demo without audio"
 
 
 def espeak_available() -> bool:
     """Whether espeak-ng's library can be loaded (then the demo has audio)."""
-    global _AVAILABLE
-    if _AVAILABLE is None:
-        name = ctypes.util.find_library("espeak-ng") or "libespeak-ng.so.1"
-        try:
-            ctypes.CDLL(name)
-            _AVAILABLE = True
-        except OSError:
-            _AVAILABLE = False
-    return _AVAILABLE
+    from .. import tts
+    return tts.espeak_available()
 
 
 def speak(phrases: list[str], voice: str = "en-us", wpm: int = 170, pitch: int = 50
@@ -234,21 +221,12 @@ def speak(phrases: list[str], voice: str = "en-us", wpm: int = 170, pitch: int =
     """(sample rate, [(int16 audio, [(phoneme, sample), ...]) per phrase]) from a fresh espeak-ng.
 
     Raises BadInput if the worker fails (espeak-ng missing or broken)."""
-    request = json.dumps({"voice": voice, "wpm": int(wpm), "pitch": int(pitch),
-                          "phrases": list(phrases)})
+    from .. import tts
     try:
-        proc = subprocess.run([sys.executable, "-I", str(WORKER)], input=request, text=True,
-                              capture_output=True, timeout=120)
-        out = json.loads(proc.stdout)
-    except (OSError, subprocess.SubprocessError, ValueError) as exc:
-        raise BadInput(f"espeak-ng worker failed: {exc}", file=WORKER,
-                       hint="reinstall espeak-ng, or generate the demo without audio") from None
-    if "error" in out:
-        raise BadInput(f"espeak-ng: {out['error']}", file=WORKER,
-                       hint="reinstall espeak-ng, or generate the demo without audio")
-    res = [(np.frombuffer(base64.b64decode(r["audio"]), dtype="<i2").astype(np.int16),
-            [(str(n), int(k)) for n, k in r["events"]]) for r in out["results"]]
-    return int(out["rate"]), res
+        rate, res = tts.speak(list(phrases), voice, wpm, pitch, input="phonemes")
+    except BadInput as exc:
+        raise BadInput(exc.message, file=exc.file, where=exc.where, hint=DEMO_HINT) from None
+    return rate, [(r["audio"], r["events"]) for r in res]
 
 
 @lru_cache(maxsize=1)

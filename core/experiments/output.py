@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..fileio import atomic_write_text, ensure_folder
+from ..jsonvalues import plain_finite as _clean
 from ..plots import PALETTE, PlotData, Series, render_png
 
 if TYPE_CHECKING:
@@ -23,25 +24,14 @@ if TYPE_CHECKING:
 ALGO_STYLE = {
     "md-cart": (PALETTE[0], "solid"), "km-cart": (PALETTE[1], "solid"),
     "ss-cart": (PALETTE[2], "solid"), "dtr": (PALETTE[3], "dashed"),
-    "static": ((110, 110, 110), "dotted"),
+    "static": ((110, 110, 110), "dotted"), "window": (PALETTE[4], "solid"),
+    "trivi-forest": (PALETTE[5 % len(PALETTE)], "solid"),
 }
-LABELS = {"md-cart": "MD-CART", "km-cart": "KM-CART", "ss-cart": "SS-CART",
-          "dtr": "DecisionTreeRegressor", "static": "static viseme"}
+LABELS = {"md-cart": "MD-CART (thesis)", "km-cart": "KM-CART (thesis)",
+          "ss-cart": "SS-CART (thesis)", "dtr": "DecisionTreeRegressor", "static": "static viseme",
+          "window": "context window", "trivi-forest": "triviseme forest"}
 METRIC_COLUMNS = ("rmse", "rmse_std", "rmse_offset", "rmse_offset_std", "r2", "r2_std", "r",
                   "r_std", "uai", "uai_std")
-
-
-def _clean(v):
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        return v if math.isfinite(v) else None
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    return v
 
 
 def _cell(v) -> str:
@@ -119,7 +109,7 @@ def write_output(out_dir: Path, out: "ExperimentOutput") -> list[Path]:
         files.append(render_png(plot, out_dir / f"{out.kind}.png", (1000, 600)))
     if out.kind == "final":
         md = out_dir / "final.md"
-        atomic_write_text(md, final_table_markdown(out.rows, out.meta))
+        atomic_write_text(md, final_table_markdown(out.rows, out.meta, out.best))
         files.append(md)
     return files
 
@@ -164,16 +154,21 @@ def curve_plot(out: "ExperimentOutput") -> PlotData | None:
                     "CV RMSE (mean over channels)", series)
 
 
-def final_table_markdown(rows: list[dict], meta: dict) -> str:
+def final_table_markdown(rows: list[dict], meta: dict, best: dict | None = None) -> str:
     """The final table (Tables 7.1 and 7.2) as Markdown."""
     split = meta.get("split", {})
     lines = [f"# Final table: trained on {split.get('n_train')} utterances, tested on "
              f"{split.get('n_test')} (seed {meta.get('seed')})", ""]
+    from ..models.registry import BEST
+    protocols = meta.get("protocols", {})
+    lines += ["Best model (`--algorithm best`): " + LABELS.get(BEST, BEST) + ". Ratios are "
+              "RMSE / DecisionTreeRegressor's RMSE at the same setting and protocol.", ""]
     for proto in dict.fromkeys(r["protocol"] for r in rows):
-        lines += [f"## protocol: {proto}", "",
-                  "| algorithm | setting | occ | thr | ε | RMSE ± sd | RMSE offset removed "
-                  "| R² | r | under-art. | leaves |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [f"## protocol: {proto}", "", f"{protocols.get(proto, '')}".strip(), "",
+                  "| algorithm | setting | occ | thr | ε | RMSE ± sd | × DTR | RMSE offset removed "
+                  "| × DTR | R² | r | under-art. | leaves |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        peer = {r["setting"]: r for r in rows if r["protocol"] == proto and r["algorithm"] == "dtr"}
         for r in rows:
             if r["protocol"] != proto:
                 continue
@@ -181,13 +176,23 @@ def final_table_markdown(rows: list[dict], meta: dict) -> str:
             def f(k, nd=4):
                 v = r.get(k)
                 return "–" if v is None or not math.isfinite(float(v)) else f"{float(v):.{nd}f}"
+
+            def ratio(k):
+                p = peer.get(r["setting"]) or peer.get("default")
+                if not p or not p.get(k) or r.get(k) is None:
+                    return "–"
+                return f"{float(r[k]) / float(p[k]):.3f}"
             occ = "–" if r["algorithm"] == "static" else str(r["min_occupancy"])
             thr = f"{r['min_improvement']:g}" if r["algorithm"] in ("md-cart", "km-cart",
                                                                      "ss-cart") else "–"
             eps = f"{r['eps_rel']:g}" if r["algorithm"] == "ss-cart" else "–"
             lines.append(f"| {LABELS.get(r['algorithm'], r['algorithm'])} | {r['setting']} | "
                          f"{occ} | {thr} | {eps} | {f('rmse')} ± {f('rmse_std')} | "
-                         f"{f('rmse_offset')} | "
+                         f"{ratio('rmse')} | {f('rmse_offset')} | {ratio('rmse_offset')} | "
                          f"{f('r2', 3)} | {f('r', 3)} | {f('uai', 3)} | {f('n_leaves', 1)} |")
         lines.append("")
+    notes = [f"- {LABELS.get(a, a)}: {b['edge']}" for a, b in (best or {}).items()
+             if isinstance(b, dict) and b.get("edge")]
+    if notes:
+        lines += ["## tuned values at the edge of their grid", ""] + notes + [""]
     return "\n".join(lines)

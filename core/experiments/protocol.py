@@ -12,10 +12,20 @@ import numpy as np
 from ..errors import BadInput
 from ..fileio import atomic_write_text
 
-TREE_ALGORITHMS: tuple[str, ...] = ("md-cart", "km-cart", "ss-cart")
+from ..models.registry import ALGORITHMS, NEW, THESIS
+
+TREE_ALGORITHMS: tuple[str, ...] = THESIS
+NEW_ALGORITHMS: tuple[str, ...] = NEW
 BASELINES: tuple[str, ...] = ("static", "dtr")
 """Static viseme (flat per phone) and scikit-learn DecisionTreeRegressor."""
-ALGORITHMS: tuple[str, ...] = TREE_ALGORITHMS + BASELINES
+PROTOCOLS: dict[str, str] = {
+    "thesis": "measured values as they are (the thesis's protocol)",
+    "rest-pose": "each utterance, a test one too, minus its own rest pose (mean over its "
+                 "leading silence), scaled to the median face size of the training utterances",
+}
+"""The protocols a final table reports; every table is labelled with one."""
+ENSEMBLE_OCCUPANCY: tuple[int, ...] = (1, 2, 4, 8)
+"""The occupancy (min_samples_leaf) grid of the forests' CV sweep (widened at an edge)."""
 
 DEFAULT_OCCUPANCY = 5
 DEFAULT_IMPROVEMENT = 0.005
@@ -57,12 +67,30 @@ class Split:
                 "test": list(self.test), "subsets": [list(s) for s in self.subsets]}
 
 
+def sentence_key(text: str) -> str:
+    """A transcript folded for comparison: case, punctuation and spacing ignored."""
+    return " ".join("".join(ch if ch.isalnum() else " " for ch in text.lower()).split())
+
+
+def repeat_groups(utterances) -> dict[str, str]:
+    """Utterance id → group key: utterances reading the same sentence share a key (their
+    folded transcript; an utterance without one is a group of its own). corpus.json's texts
+    become the transcripts on import, so its repeats (`repeat_of`) land in one group."""
+    out = {}
+    for u in utterances:
+        key = sentence_key(u.recording.transcript or "")
+        out[u.recording.id] = f"text:{key}" if key else f"id:{u.recording.id}"
+    return out
+
+
 def make_split(ids: Iterable[str], test_fraction: float = 0.1, n_subsets: int = 12,
-               seed: int = 0) -> Split:
+               seed: int = 0, groups: dict[str, str] | None = None) -> Split:
     """Hold out round(fraction·N) ids at random (seeded), cut the rest into n_subsets subsets.
 
-    The ids are sorted first, so the split depends only on the set of ids and the seed. When the
-    rest does not divide evenly the first subsets get one more id.
+    `groups` (id → key, see `repeat_groups`) keeps the ids of one key together: a repeated
+    sentence is never on both sides of the split, nor in two subsets. The ids are sorted
+    first, so the split depends only on the ids, the groups and the seed. Without repeats it is
+    the plain split: the first subsets get one more id when the rest does not divide evenly.
     """
     ids = sorted(set(ids))
     n = len(ids)
@@ -75,13 +103,34 @@ def make_split(ids: Iterable[str], test_fraction: float = 0.1, n_subsets: int = 
         raise BadInput(f"{n} utterances leave {n - n_test} for training after holding out "
                        f"{n_test}: too few for {n_subsets} subsets",
                        hint="use fewer subsets or more utterances")
+    keys = {i: (groups or {}).get(i, f"id:{i}") for i in ids}
+    members: dict[str, list[str]] = {}
+    for i in ids:                            # a group sits where its first (sorted) id sits
+        members.setdefault(keys[i], []).append(i)
+    units = [members[keys[i]] for i in ids if members[keys[i]][0] == i]
     rng = np.random.default_rng(seed)
-    order = [ids[i] for i in rng.permutation(n)]
-    test = sorted(order[:n_test])
-    rest = order[n_test:]
-    subsets = [sorted(part.tolist()) for part in np.array_split(np.array(rest, dtype=object),
-                                                                n_subsets)]
-    return Split(seed, float(test_fraction), test, subsets, ids)
+    order = [units[i] for i in rng.permutation(len(units))]
+    test: list[str] = []
+    rest: list[list[str]] = []
+    for g in order:
+        if len(test) < n_test and len(test) + len(g) <= n_test:
+            test += g
+        else:
+            rest.append(g)
+    n_rest = sum(len(g) for g in rest)
+    if len(rest) < n_subsets:
+        raise BadInput(f"{len(rest)} sentence groups left for training: too few for "
+                       f"{n_subsets} subsets", hint="use fewer subsets")
+    sizes = [len(a) for a in np.array_split(np.arange(n_rest), n_subsets)]
+    subsets: list[list[str]] = [[] for _ in range(n_subsets)]
+    k = 0
+    for j, g in enumerate(rest):
+        left = len(rest) - j                 # groups still to place, this one included
+        while k < n_subsets - 1 and (len(subsets[k]) >= sizes[k] or
+                                     left <= n_subsets - 1 - k) and subsets[k]:
+            k += 1
+        subsets[k] += g
+    return Split(seed, float(test_fraction), sorted(test), [sorted(s) for s in subsets], ids)
 
 
 def task_seed(base: int, *key) -> int:

@@ -17,22 +17,31 @@ from ..evaluation import (GRID_STEP, METRICS, EvaluationResult, collect, evaluat
                           normalise_utterances, score_utterance)
 from ..jobs import Job
 from ..model import Utterance, VisemeDB
+from ..synthesis import DEFAULT_BETA
 from ..visemes import build_database
 from .pruning import ThresholdView
+from ..trees import TreeParams
 from .protocol import DEFAULT_EPS_REL, DEFAULT_IMPROVEMENT, DEFAULT_OCCUPANCY, TREE_ALGORITHMS
 
 
-@dataclass(frozen=True)
-class Settings:
-    """Tree settings of one run (baselines use min_occupancy as min_samples_leaf, or nothing)."""
+Settings = TreeParams
+"""The settings of one run are the trees' TreeParams (one source of truth); other families read
+what they have of it (min_occupancy) through core.models.make_params. Its seed is unused here:
+every task carries its own."""
 
-    min_occupancy: int = DEFAULT_OCCUPANCY
-    min_improvement: float = DEFAULT_IMPROVEMENT
-    eps_rel: float = DEFAULT_EPS_REL
 
-    def as_dict(self) -> dict:
-        return {"min_occupancy": int(self.min_occupancy),
-                "min_improvement": float(self.min_improvement), "eps_rel": float(self.eps_rel)}
+def settings_dict(s: TreeParams) -> dict:
+    """The settings columns of a result row (the task's seed is recorded on its own)."""
+    d = s.as_dict()
+    d.pop("seed", None)
+    return d
+
+
+def default_settings(algorithm: str, eps_rel: float = DEFAULT_EPS_REL) -> TreeParams:
+    """The default settings of a family (its own default occupancy for the non-thesis ones)."""
+    from ..models import family
+    occ = family(algorithm).make_params().as_dict().get("min_occupancy", DEFAULT_OCCUPANCY)
+    return TreeParams(int(occ), DEFAULT_IMPROVEMENT, float(eps_rel))
 
 
 @dataclass
@@ -44,7 +53,7 @@ class ExperimentData:
     db: VisemeDB
     X: np.ndarray                            # (N, F) one-hot context of every db item
     item_utt: np.ndarray                     # (N,) utterance id of every db item
-    beta: float = 0.5
+    beta: float = DEFAULT_BETA
     step: float = GRID_STEP
     normalised: bool = False
     normalisation: dict | None = None
@@ -64,8 +73,14 @@ class ExperimentData:
 
 
 def prepare(utterances: Sequence[Utterance], channels: Sequence[str] | None = None,
-            normalise: bool = False, beta: float = 0.5, job: Job | None = None) -> ExperimentData:
-    """Keep the utterances with phones and features, (optionally normalise them), build the db."""
+            normalise: bool = False, beta: float = DEFAULT_BETA, job: Job | None = None,
+            reference_ids: Sequence[str] | None = None) -> ExperimentData:
+    """Keep the utterances with phones and features, (optionally normalise them), build the db.
+
+    Normalising is the rest-pose protocol: each utterance's own leading-silence rest pose is
+    removed, and the face-size reference is the median of the `reference_ids` (the training
+    utterances; all when None).
+    """
     usable = [u for u in utterances if u.alignment is not None and u.features is not None
               and u.alignment.phones]
     if not usable:
@@ -73,7 +88,7 @@ def prepare(utterances: Sequence[Utterance], channels: Sequence[str] | None = No
                        hint="import TextGrids and features (or markers) first")
     info = None
     if normalise:
-        usable, norm = normalise_utterances(usable)
+        usable, norm = normalise_utterances(usable, reference_ids=reference_ids)
         info = norm.as_dict()
     db, _report = build_database(usable, tuple(channels) if channels else None, job=job)
     if len(db) == 0:
@@ -85,9 +100,11 @@ def prepare(utterances: Sequence[Utterance], channels: Sequence[str] | None = No
                           item_utt, beta=beta, normalised=normalise, normalisation=info)
 
 
-def fit_predictor(data: ExperimentData, algorithm: str, settings: Settings,
-                  train_ids: Sequence[str], seed: int):
-    """Train one predictor (a tree Model or a baseline) on the given utterances."""
+def fit_predictor(data: ExperimentData, algorithm: str, settings: TreeParams,
+                  train_ids: Sequence[str], seed: int, extra: dict | None = None):
+    """Train one predictor (any family of core.models) on the given utterances; `extra` holds
+    family settings beyond the trees' (e.g. a forest's n_estimators)."""
+    from ..models import FAMILIES, THESIS, make_params, train_model
     if not train_ids:
         raise BadInput("the training list is empty")
     if algorithm == "static":
@@ -97,12 +114,15 @@ def fit_predictor(data: ExperimentData, algorithm: str, settings: Settings,
     if algorithm == "dtr":
         return RegressionTreeBaseline.fit(db, min_samples_leaf=settings.min_occupancy,
                                           random_state=seed, X=data.X[rows])
-    if algorithm not in TREE_ALGORITHMS:
+    if algorithm in THESIS:
+        from ..trees import train
+        return train(db, algorithm, replace(settings, seed=int(seed)))
+    if algorithm not in FAMILIES:
         raise BadInput(f"unknown algorithm {algorithm!r}")
-    from ..trees import TreeParams, train
-    return train(db, algorithm, TreeParams(min_occupancy=int(settings.min_occupancy),
-                                           min_improvement=float(settings.min_improvement),
-                                           eps_rel=float(settings.eps_rel), seed=int(seed)))
+    params = make_params(algorithm, **{**(extra or {}),
+                                       "min_occupancy": int(settings.min_occupancy),
+                                       "seed": int(seed)})
+    return train_model(algorithm, [data.utterances[i] for i in train_ids], params, db=db)
 
 
 def n_leaves(predictor) -> float:
@@ -112,6 +132,9 @@ def n_leaves(predictor) -> float:
     trees = getattr(predictor, "trees", None)
     if trees:
         return float(np.mean([len(t.leaves) for t in trees]))
+    forest = getattr(predictor, "forest", None)
+    if forest is not None:                   # leaves per tree of the forest
+        return float((forest.left == -1).sum()) / forest.n_trees
     return float("nan")
 
 
@@ -127,6 +150,7 @@ class Task:
     seed: int
     tags: tuple[tuple[str, object], ...] = ()
     improvements: tuple[float, ...] = ()     # trees: also score these thresholds, by pruning
+    extra: tuple[tuple[str, object], ...] = ()   # family settings beyond TreeParams
 
 
 @dataclass
@@ -141,7 +165,7 @@ class TaskResult:
     def row(self) -> dict:
         """A flat row: tags, settings, sizes, seed, summary metrics."""
         t = self.task
-        out = {"algorithm": t.algorithm, **dict(t.tags), **t.settings.as_dict(),
+        out = {"algorithm": t.algorithm, **dict(t.tags), **settings_dict(t.settings),
                "n_train": len(t.train), "n_eval": len(self.result.utterances), "seed": t.seed}
         out.update(self.result.summary())
         out["n_leaves"] = self.n_leaves
@@ -152,7 +176,8 @@ class TaskResult:
 def run_task(data: ExperimentData, task: Task) -> list[TaskResult]:
     """Train on task.train, score on task.evaluate (and each pruned threshold, if any)."""
     t0 = time.perf_counter()
-    pred = fit_predictor(data, task.algorithm, task.settings, list(task.train), task.seed)
+    pred = fit_predictor(data, task.algorithm, task.settings, list(task.train), task.seed,
+                         dict(task.extra))
     dt = time.perf_counter() - t0
     utts = [data.utterances[i] for i in task.evaluate]
     if not task.improvements or task.algorithm not in TREE_ALGORITHMS:
@@ -181,7 +206,7 @@ class _Cached:
 
 
 def evaluate_thresholds(model, utterances: Sequence[Utterance], thresholds: Sequence[float],
-                        beta: float = 0.5, step: float = GRID_STEP, label: str = ""
+                        beta: float = DEFAULT_BETA, step: float = GRID_STEP, label: str = ""
                         ) -> list[EvaluationResult]:
     """Score a tree Model as if trained at each threshold (one tree walk per utterance)."""
     from ..visemes import triphones as make_triphones
@@ -220,7 +245,8 @@ def view_leaves(view: ThresholdView, k: int) -> float:
     return float(np.mean(counts))
 
 
-TASK_WEIGHT = {"ss-cart": 1.3, "km-cart": 1.0, "md-cart": 1.0, "dtr": 0.15, "static": 0.02}
+TASK_WEIGHT = {"ss-cart": 1.3, "km-cart": 1.0, "md-cart": 1.0, "dtr": 0.15, "static": 0.02,
+               "window": 26.0, "trivi-forest": 7.5}
 """Relative training cost of the algorithms at the same size and occupancy (measured)."""
 
 
@@ -232,43 +258,36 @@ def task_cost(task: Task) -> float:
     return grow + 0.15 * len(task.evaluate) * max(1, len(task.improvements))
 
 
-def _run_chunk(data: ExperimentData, tasks: list[Task]) -> tuple[int, list[TaskResult]]:
-    return len(tasks), [r for t in tasks for r in run_task(data, t)]
+def _run_chunk(data: ExperimentData, tasks: list[Task]) -> list[TaskResult]:
+    return [r for t in tasks for r in run_task(data, t)]
 
 
 def run_tasks(data: ExperimentData, tasks: Sequence[Task], jobs: int = 1,
-              job: Job | None = None, label: str = "") -> list[TaskResult]:
-    """Run tasks (in parallel with jobs > 1) and return their results sorted by task key."""
+              job: Job | None = None, label: str = "", scheduler=None) -> list[TaskResult]:
+    """Run tasks (in parallel with jobs > 1, or on a Dask cluster with `scheduler`) and return
+    their results sorted by task key: the same results whatever ran where."""
+    from ..parallel import run_tasks as run_parallel
     job = job or Job()
     tasks = sorted(tasks, key=lambda t: t.key)
-    total = len(tasks)
-    results: list[TaskResult] = []
-    if jobs is None or jobs <= 1 or total <= 1:
-        for k, t in enumerate(tasks):
-            job.step(k, total, f"{label} {t.algorithm} {dict(t.tags)}".strip())
-            results.extend(run_task(data, t))
+    if scheduler is None and (jobs is None or jobs <= 1 or len(tasks) <= 1):
+        chunks = [[t] for t in tasks]
     else:
-        from joblib import Parallel, delayed
         # longest tasks first, packed greedily into chunks of about equal cost that are handed
-        # out longest first, so both workers stay busy to the end; chunks keep the data
+        # out longest first, so every worker stays busy to the end; chunks keep the data
         # transfer per call low
         order = sorted(tasks, key=lambda t: (-task_cost(t), t.key))
-        n_chunks = min(total, max(jobs * 24, 1))     # a few seconds each: prompt progress/Ctrl-C
-        chunks: list[list[Task]] = [[] for _ in range(n_chunks)]
+        n_chunks = min(len(tasks), max(max(jobs, 2) * 24, 1))   # a few seconds each
+        chunks = [[] for _ in range(n_chunks)]
         load = [0.0] * n_chunks
         for t in order:
             i = min(range(n_chunks), key=lambda c: (load[c], c))
             chunks[i].append(t)
             load[i] += task_cost(t)
         chunks = [c for _, c in sorted(zip(load, chunks), key=lambda lc: -lc[0]) if c]
-        done = 0
-        job.step(0, total, label)
-        with Parallel(n_jobs=jobs, return_as="generator_unordered") as par:
-            for n_done, part in par(delayed(_run_chunk)(data, c) for c in chunks):
-                results.extend(part)
-                done += n_done
-                job.step(done, total, label)
-    job.step(total, total, label)
+    parts = run_parallel(_run_chunk, chunks, jobs=jobs or 1, scheduler=scheduler, job=job,
+                         shared=data, label=label, weight=len,
+                         describe=lambda c: ", ".join(sorted({t.algorithm for t in c})))
+    results = [r for part in parts for r in part]
     return sorted(results, key=lambda r: r.task.key)
 
 

@@ -13,11 +13,14 @@ from ..errors import BadInput
 from ..jobs import Job
 from ..model import Utterance
 from .output import read_sidecar, write_output
+from ..trees import TreeParams
 from .protocol import (ALGORITHMS, BASELINES, DEFAULT_EPS_REL, DEFAULT_IMPROVEMENT,
-                       DEFAULT_OCCUPANCY, IMPROVEMENT_VALUES, OCCUPANCY_VALUES, TRAINING_SIZES,
-                       TREE_ALGORITHMS, Split, make_split, task_seed, training_groups,
-                       training_sizes)
-from .runner import ExperimentData, Settings, Task, TaskResult, merge, prepare, run_tasks
+                       DEFAULT_OCCUPANCY, ENSEMBLE_OCCUPANCY, IMPROVEMENT_VALUES, NEW_ALGORITHMS,
+                       OCCUPANCY_VALUES, PROTOCOLS, TRAINING_SIZES, TREE_ALGORITHMS, Split,
+                       make_split, repeat_groups, task_seed, training_groups, training_sizes)
+from .runner import (ExperimentData, Task, TaskResult, default_settings, merge, prepare,
+                     run_tasks, settings_dict)
+from ..synthesis import DEFAULT_BETA
 
 Kind = Literal["training-size", "sweep-occupancy", "sweep-improvement", "sweep-eps", "final",
                "all"]
@@ -35,8 +38,9 @@ class ExperimentConfig:
     n_subsets: int = 12
     seed: int = 0
     jobs: int = 1
-    beta: float = 0.5
+    beta: float = DEFAULT_BETA
     algorithms: tuple[str, ...] = ALGORITHMS
+    scheduler: str | None = None             # a Dask scheduler address: run tasks there
     occupancy_values: tuple[int, ...] = OCCUPANCY_VALUES
     improvement_values: tuple[float, ...] = IMPROVEMENT_VALUES
     sizes: tuple[int, ...] = TRAINING_SIZES
@@ -45,12 +49,23 @@ class ExperimentConfig:
     normalised: bool = True                  # final: also report the per-utterance normalised run
     eps_values: tuple[float, ...] = EPS_VALUES
     sweep_eps: bool = False                  # "all": also sweep SS-CART's ε_rel before final
+    ensemble_occupancy: tuple[int, ...] = ENSEMBLE_OCCUPANCY   # the forests' occupancy grid
+    ensemble_folds: int | None = 2           # CV folds for the forests (None: every fold)
+    widen: int = 2                           # times a grid is widened when its best is at an edge
+    family_params: dict = field(default_factory=dict)   # {family: {setting: value}} overrides
+
+    def extra(self, algorithm: str) -> tuple[tuple[str, object], ...]:
+        """A family's setting overrides, as a Task carries them."""
+        return tuple(sorted((self.family_params or {}).get(algorithm, {}).items()))
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
         for k in ("algorithms", "occupancy_values", "improvement_values", "sizes", "eps_values"):
             d[k] = list(d[k])
         d.pop("jobs")                        # the job count never changes a result
+        d.pop("scheduler")                   # nor where the tasks ran
+        d["ensemble_occupancy"] = list(d["ensemble_occupancy"])
+        d["family_params"] = {k: dict(v) for k, v in sorted((d["family_params"] or {}).items())}
         return d
 
 
@@ -100,22 +115,23 @@ def training_size(data: ExperimentData, split: Split, config: ExperimentConfig,
                   job: Job | None = None) -> ExperimentOutput:
     """Fig. 7.1: train on 1, 2, 3, 6 and all subsets (default settings), score on the test set."""
     tasks = []
-    default = Settings(DEFAULT_OCCUPANCY, DEFAULT_IMPROVEMENT, config.eps_rel)
     for alg in config.algorithms:
+        default = default_settings(alg, config.eps_rel)
         for size in training_sizes(split.n_subsets, config.sizes):
             for g, group in enumerate(training_groups(split.n_subsets, size)):
                 ids = tuple(sorted(i for k in group for i in split.subsets[k]))
                 tasks.append(Task(("training-size", alg, size, g), alg, default, ids,
                                   tuple(split.test), task_seed(config.seed, alg, size, g),
-                                  (("subsets", size), ("group", g))))
-    res = run_tasks(data, tasks, config.jobs, job, "training-size")
+                                  (("subsets", size), ("group", g)),
+                                  extra=config.extra(alg)))
+    res = run_tasks(data, tasks, config.jobs, job, "training-size", config.scheduler)
     rows = []
     for alg in config.algorithms:
         for size in training_sizes(split.n_subsets, config.sizes):
             part = [r for r in res
                     if r.task.algorithm == alg and dict(r.task.tags)["subsets"] == size]
             row = _summary_row({"algorithm": alg, "subsets": size, "groups": len(part),
-                                **default.as_dict()}, part)
+                                **settings_dict(part[0].task.settings)}, part)
             g_rmse = [r.result.mean("rmse") for r in part]
             row["rmse_std_groups"] = float(np.std(g_rmse)) if len(g_rmse) > 1 else 0.0
             rows.append(row)
@@ -124,49 +140,131 @@ def training_size(data: ExperimentData, split: Split, config: ExperimentConfig,
     return out
 
 
+def _occupancy_grid(alg: str, config: ExperimentConfig) -> tuple[int, ...]:
+    return tuple(config.ensemble_occupancy if alg in NEW_ALGORITHMS else config.occupancy_values)
+
+
+def _alg_folds(alg: str, split: Split, config: ExperimentConfig) -> list[int]:
+    folds = _folds(split, config)
+    if alg in NEW_ALGORITHMS and config.ensemble_folds is not None:
+        folds = folds[:max(1, config.ensemble_folds)]
+    return folds
+
+
+def _widened(values: Sequence[int], best: int) -> list[int]:
+    """New occupancy values beyond the edge the best one sits on ([] when none is possible)."""
+    vals = sorted(set(int(v) for v in values))
+    if best == vals[-1]:
+        return [best * 2, best * 4]
+    if best == vals[0] and best > 1:
+        return sorted({max(1, best // 2), max(1, best // 4)} - set(vals))
+    return []
+
+
 def sweep_occupancy(data: ExperimentData, split: Split, config: ExperimentConfig,
                     job: Job | None = None) -> ExperimentOutput:
     """Fig. 7.2: leave-one-subset-out CV over min_occupancy (threshold at its default).
 
     Each tree is grown once per (occupancy, fold) at the lowest threshold of the improvement
     sweep and scored at every threshold (exact, see `pruning`), so the whole occupancy ×
-    threshold grid is recorded (`grid`) and the improvement sweep needs no training.
+    threshold grid is recorded (`grid`) and the improvement sweep needs no training. The
+    forests use their own grid and at most `ensemble_folds` folds. Only training utterances
+    are scored (each fold's held-out subset). When a family's best value lies at an edge of
+    its grid, the grid is widened (up to `config.widen` times) and the record says so
+    (`edges`); occupancy 1 is the smallest there is, and is reported as such.
     """
     algs = [a for a in config.algorithms if a != "static"]
     values = tuple(sorted({float(v) for v in config.improvement_values} | {DEFAULT_IMPROVEMENT}))
-    tasks = []
-    for alg in algs:
+    grids = {a: list(_occupancy_grid(a, config)) for a in algs}
+
+    def tasks_for(alg: str, occs) -> list[Task]:
         imps = values if alg in TREE_ALGORITHMS else ()
-        for occ in config.occupancy_values:
-            s = Settings(int(occ), imps[0] if imps else DEFAULT_IMPROVEMENT, config.eps_rel)
-            for k in _folds(split, config):
-                tasks.append(Task(("sweep-occupancy", alg, int(occ), k), alg, s,
-                                  tuple(split.without(k)), tuple(split.subsets[k]),
-                                  task_seed(config.seed, alg, "fold", k),
-                                  (("fold", k),), improvements=imps))
-    res = run_tasks(data, tasks, config.jobs, job, "sweep-occupancy")
+        out = []
+        for occ in occs:
+            st = TreeParams(int(occ), imps[0] if imps else DEFAULT_IMPROVEMENT, config.eps_rel)
+            for k in _alg_folds(alg, split, config):
+                out.append(Task(("sweep-occupancy", alg, int(occ), k), alg, st,
+                                tuple(split.without(k)), tuple(split.subsets[k]),
+                                task_seed(config.seed, alg, "fold", k),
+                                (("fold", k),), improvements=imps,
+                                extra=config.extra(alg)))
+        return out
+
+    res = run_tasks(data, [t for a in algs for t in tasks_for(a, grids[a])], config.jobs, job,
+                    "sweep-occupancy", config.scheduler)
+    widened: dict[str, list[int]] = {}
+    for _round in range(max(0, int(config.widen))):
+        best = _occupancy_best(res, algs, grids)
+        more = {}
+        for alg in algs:
+            b = best[alg]["min_occupancy"]
+            if len(grids[alg]) >= 2 and b in (min(grids[alg]), max(grids[alg])):
+                new = _widened(grids[alg], b)
+                if new:
+                    more[alg] = new
+                    widened.setdefault(alg, []).extend(new)
+        if not more:
+            break
+        for alg, new in more.items():
+            grids[alg] = sorted(set(grids[alg]) | set(new))
+        res = sorted(res + run_tasks(data, [t for a, n in more.items() for t in tasks_for(a, n)],
+                                     config.jobs, job, "sweep-occupancy (widened)",
+                                     config.scheduler), key=lambda r: r.task.key)
+    edges: dict[str, dict] = {}
+    best = _occupancy_best(res, algs, grids)
+    for alg in algs:
+        b = best[alg]["min_occupancy"]
+        at_edge = len(grids[alg]) >= 2 and b in (min(grids[alg]), max(grids[alg]))
+        if not at_edge and alg not in widened:
+            continue
+        side = "lowest" if b == min(grids[alg]) else "highest"
+        note = (f"grid widened with {widened[alg]}; " if alg in widened else "") + \
+            (f"best occupancy {b} is the {side} value tried" if at_edge else
+             f"best occupancy {b} now lies inside the grid")
+        if at_edge and b == 1:
+            note += " (1 is the smallest possible, so the grid cannot widen there)"
+        elif at_edge:
+            note += " (the widening limit was reached)"
+        edges[alg] = {"value": b, "edge": side if at_edge else None, "note": note,
+                      "widened": widened.get(alg, [])}
     grid = []
     for alg in algs:
-        for occ in config.occupancy_values:
+        for occ in grids[alg]:
             for imp in (values if alg in TREE_ALGORITHMS else (DEFAULT_IMPROVEMENT,)):
                 part = [r for r in res if r.task.algorithm == alg and
                         r.task.settings.min_occupancy == int(occ) and
                         r.task.settings.min_improvement == imp]
-                grid.append(_summary_row({"algorithm": alg, **part[0].task.settings.as_dict(),
+                grid.append(_summary_row({"algorithm": alg,
+                                          **settings_dict(part[0].task.settings),
                                           "folds": len(part)}, part))
     rows = [r for r in grid if r["min_improvement"] == DEFAULT_IMPROVEMENT]
-    best = {}
-    for alg in algs:
-        mine = [r for r in rows if r["algorithm"] == alg]
-        b = min(mine, key=lambda r: (_key(r["rmse"]), r["min_occupancy"]))
-        best[alg] = {"min_occupancy": int(b["min_occupancy"]), "cv_rmse": b["rmse"]}
+    for alg, e in edges.items():
+        best[alg]["edge"] = e["note"]
     out = ExperimentOutput("sweep-occupancy", rows,
                            [r.row() for r in res if r.task.settings.min_improvement ==
                             DEFAULT_IMPROVEMENT],
                            _meta("sweep-occupancy", data, split, config), best=best)
+    out.meta["edges"] = edges
+    out.meta["occupancy_grids"] = {a: [int(v) for v in g] for a, g in grids.items()}
     out.grid = grid
     out.grid_tasks = [r.row() for r in res]
     return out
+
+
+def _occupancy_best(res: Sequence[TaskResult], algs, grids) -> dict:
+    """Per family, the occupancy of the lowest CV RMSE (at the default threshold)."""
+    best = {}
+    for alg in algs:
+        rows = []
+        for occ in grids[alg]:
+            part = [r for r in res if r.task.algorithm == alg and
+                    r.task.settings.min_occupancy == int(occ) and
+                    r.task.settings.min_improvement == DEFAULT_IMPROVEMENT]
+            if part:
+                rows.append((merge(part).mean("rmse"), int(occ)))
+        rmse, occ = min(rows, key=lambda r: (_key(r[0]), r[1]))
+        best[alg] = {"min_occupancy": occ, "cv_rmse": rmse}
+    return best
 
 
 def sweep_improvement(occupancy: ExperimentOutput | dict, config: ExperimentConfig
@@ -210,14 +308,14 @@ def sweep_eps(data: ExperimentData, split: Split, config: ExperimentConfig,
     for eps in config.eps_values:
         for k in _folds(split, config):
             tasks.append(Task(("sweep-eps", float(eps), k), "ss-cart",
-                              Settings(occ, imp, float(eps)),
+                              TreeParams(occ, imp, float(eps)),
                               tuple(split.without(k)), tuple(split.subsets[k]),
                               task_seed(config.seed, "ss-cart", "fold", k), (("fold", k),)))
-    res = run_tasks(data, tasks, config.jobs, job, "sweep-eps")
+    res = run_tasks(data, tasks, config.jobs, job, "sweep-eps", config.scheduler)
     rows = []
     for eps in config.eps_values:
         part = [r for r in res if r.task.settings.eps_rel == float(eps)]
-        rows.append(_summary_row({"algorithm": "ss-cart", **part[0].task.settings.as_dict(),
+        rows.append(_summary_row({"algorithm": "ss-cart", **settings_dict(part[0].task.settings),
                                   "folds": len(part)}, part))
     b = min(rows, key=lambda r: (_key(r["rmse"]), r["eps_rel"]))
     best = {"ss-cart": {"min_occupancy": occ, "min_improvement": imp,
@@ -228,38 +326,43 @@ def sweep_eps(data: ExperimentData, split: Split, config: ExperimentConfig,
 
 def final(data: ExperimentData, split: Split, config: ExperimentConfig, tuned: dict[str, dict],
           job: Job | None = None, normalised: ExperimentData | None = None) -> ExperimentOutput:
-    """Tables 7.1/7.2: every algorithm at default and at tuned settings, trained on all
-    non-test utterances and scored on the test set; optionally also under normalisation."""
+    """Tables 7.1/7.2 for every family: default and tuned settings, trained on all non-test
+    utterances and scored on the test set, under the thesis protocol and (given `normalised`)
+    the rest-pose protocol."""
     tasks = []
-    sets = [("thesis", data)] + ([("normalised", normalised)] if normalised is not None else [])
+    sets = [("thesis", data)] + ([("rest-pose", normalised)] if normalised is not None else [])
     for proto, d in sets:
         for alg in config.algorithms:
-            variants = [("default", Settings(DEFAULT_OCCUPANCY, DEFAULT_IMPROVEMENT,
-                                             config.eps_rel))]
+            default = default_settings(alg, config.eps_rel)
+            variants = [("default", default)]
             if alg != "static":
                 t = tuned.get(alg, {})
-                variants.append(("tuned", Settings(int(t.get("min_occupancy", DEFAULT_OCCUPANCY)),
-                                                   float(t.get("min_improvement",
-                                                               DEFAULT_IMPROVEMENT)),
-                                                   float(t.get("eps_rel", config.eps_rel)))))
-            for name, s in variants:
+                variants.append(("tuned", TreeParams(
+                    int(t.get("min_occupancy", default.min_occupancy)),
+                    float(t.get("min_improvement", DEFAULT_IMPROVEMENT)),
+                    float(t.get("eps_rel", config.eps_rel)))))
+            for name, st in variants:
                 key = ("final", [p for p, _ in sets].index(proto), ALGORITHMS.index(alg), name)
-                tasks.append((proto, d, Task(key, alg, s,
+                tasks.append((proto, d, Task(key, alg, st,
                                              tuple(split.train), tuple(split.test),
                                              task_seed(config.seed, alg, "final"),
-                                             (("protocol", proto), ("setting", name)))))
+                                             (("protocol", proto), ("setting", name)),
+                                             extra=config.extra(alg))))
     results: list[TaskResult] = []
     for proto, d in sets:
         mine = [t for p, _, t in tasks if p == proto]
-        results += run_tasks(d, mine, config.jobs, job, f"final ({proto})")
+        results += run_tasks(d, mine, config.jobs, job, f"final ({proto})", config.scheduler)
     rows, task_rows, per_channel = [], [], {}
     for r in results:
         row = r.row()
         rows.append(row)
         per_channel[f"{row['protocol']}/{row['algorithm']}/{row['setting']}"] = \
             r.result.as_dict()["per_channel"]
-    return ExperimentOutput("final", rows, task_rows, _meta("final", data, split, config),
-                            best=tuned, per_channel=per_channel)
+    meta = _meta("final", data, split, config)
+    meta["protocols"] = {p: PROTOCOLS[p] for p, _ in sets}
+    if normalised is not None and normalised.normalisation:
+        meta["normalisation_reference"] = normalised.normalisation.get("reference")
+    return ExperimentOutput("final", rows, task_rows, meta, best=tuned, per_channel=per_channel)
 
 
 def _same_settings(a: dict | None, b: dict | None) -> bool:
@@ -281,19 +384,58 @@ def _matching(meta: dict | None, split: Split, config: ExperimentConfig) -> bool
     cfg = dict(meta.get("config", {}))
     mine = config.as_dict()
     keys = ("test_fraction", "n_subsets", "seed", "beta", "eps_rel", "max_folds",
-            "occupancy_values", "improvement_values")
+            "occupancy_values", "improvement_values", "ensemble_occupancy", "ensemble_folds",
+            "widen", "family_params")
     return meta.get("split", {}).get("test") == split.test and \
         meta.get("split", {}).get("subsets") == [list(s) for s in split.subsets] and \
         all(cfg.get(k) == mine.get(k) for k in keys)
 
 
+SECONDS_PER_COST = 0.0156
+"""Seconds of one core per unit of `task_cost` (measured on vtl-speaker-a; for estimates)."""
+
+
+def estimate_seconds(step: str, split: Split, config: ExperimentConfig) -> float:
+    """A rough wall-time estimate of one experiment step (from task counts and costs)."""
+    from .runner import task_cost
+    n_train = len(split.train)
+    n_fold = n_train - n_train // max(split.n_subsets, 1)
+    n_test = len(split.test)
+    total = 0.0
+    for alg in config.algorithms:
+        st = default_settings(alg, config.eps_rel)
+        if step == "training-size":
+            for size in training_sizes(split.n_subsets, config.sizes):
+                n = len(training_groups(split.n_subsets, size))
+                total += n * task_cost(Task((), alg, st, ("",) * (n_train * size //
+                                                                split.n_subsets),
+                                            ("",) * n_test, 0))
+        elif step == "sweep-occupancy" and alg != "static":
+            imps = tuple(config.improvement_values) if alg in TREE_ALGORITHMS else ()
+            for occ in _occupancy_grid(alg, config):
+                t = Task((), alg, TreeParams(int(occ)), ("",) * n_fold,
+                         ("",) * (n_train // split.n_subsets), 0, improvements=imps)
+                total += len(_alg_folds(alg, split, config)) * task_cost(t)
+        elif step == "final":
+            k = (1 if alg == "static" else 2) * (2 if config.normalised else 1)
+            total += k * task_cost(Task((), alg, st, ("",) * n_train, ("",) * n_test, 0))
+    return total * SECONDS_PER_COST / max(1, config.jobs)
+
+
+def _say(notify, text: str) -> None:
+    if notify is not None:
+        notify(text)
+
+
 def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Path,
-                   config: ExperimentConfig | None = None, job: Job | None = None
-                   ) -> list[ExperimentOutput]:
+                   config: ExperimentConfig | None = None, job: Job | None = None,
+                   notify=None) -> list[ExperimentOutput]:
     """Run one experiment (or "all") and write CSV + JSON + PNG into out_dir.
 
     `final` and `sweep-improvement` reuse earlier sweeps from out_dir when they were made with
-    the same split and settings, else run them first (and write them too).
+    the same split and settings, else run them first (and write them too); `notify(text)` is
+    told so, with a time estimate, before anything runs. The split keeps repeated sentences
+    on one side (`repeat_groups`).
     """
     if kind not in KINDS:
         raise BadInput(f"unknown experiment {kind!r}", hint=f"one of {', '.join(KINDS)}")
@@ -304,7 +446,8 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
     out_dir = Path(out_dir)
     job = job or Job()
     data = prepare(utterances, beta=config.beta, job=None)
-    split = make_split(data.ids, config.test_fraction, config.n_subsets, config.seed)
+    split = make_split(data.ids, config.test_fraction, config.n_subsets, config.seed,
+                       groups=repeat_groups(data.utterances.values()))
     outputs: list[ExperimentOutput] = []
 
     clock = [time.perf_counter()]
@@ -329,6 +472,16 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
         saved = read_sidecar(out_dir, "sweep-improvement")
         if occ_out is not None and _matching(saved, split, config):
             imp_best = saved.get("best", {})
+    steps = (["training-size"] if kind in ("training-size", "all") else []) + \
+        (["sweep-occupancy"] if occ_out is None and kind != "training-size" else []) + \
+        (["final"] if kind in ("final", "all") else [])
+    if kind in ("final", "sweep-improvement", "sweep-eps") and occ_out is None:
+        _say(notify, f"{kind} needs the occupancy sweep, and {out_dir} holds none made with "
+                     f"this split and settings: running sweep-occupancy first")
+    est = sum(estimate_seconds(st, split, config) for st in steps)
+    _say(notify, f"plan: {' -> '.join(steps) or kind} on {len(split.train)} training / "
+                 f"{len(split.test)} test utterances, {len(config.algorithms)} families; "
+                 f"roughly {_duration(est)} with {config.jobs} job(s) (a rough estimate)")
     if occ_out is None and kind != "training-size":
         occ_out = emit(sweep_occupancy(data, split, config, job))
     if kind in ("sweep-improvement", "all") or (kind in ("final", "sweep-eps") and
@@ -351,12 +504,20 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
         tuned = {a: dict(v) for a, v in imp_best.items()}
         if eps_best is not None:
             tuned["ss-cart"]["eps_rel"] = float(eps_best)
-        for a in BASELINES:
+        for a in BASELINES + NEW_ALGORITHMS:
             if a in occ_best:
                 tuned[a] = {"min_occupancy": occ_best[a]["min_occupancy"]}
-        norm = prepare(utterances, normalise=True, beta=config.beta) if config.normalised else None
+        for a, b in occ_best.items():
+            if a in tuned and b.get("edge"):
+                tuned[a]["edge"] = b["edge"]
+        norm = prepare(list(data.utterances.values()), normalise=True, beta=config.beta,
+                       reference_ids=split.train) if config.normalised else None
         emit(final(data, split, config, tuned, job, normalised=norm))
     return outputs
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
 
 
 def load_best(out_dir: str | Path) -> dict:

@@ -19,6 +19,12 @@ FORMATS = {".csv": "csv", ".json": "json", ".py": "blender"}
 
 def csv_text(anim: Animation) -> str:
     """`frame,time,<key names>`, one row per frame; an empty cell = no data at that frame."""
+    for name in anim.names:
+        try:
+            name.encode("utf-8")
+        except UnicodeEncodeError:
+            raise BadInput(f"shape key name {name!r} is not valid Unicode text: it cannot be a "
+                           f"CSV column", hint="rename the key in the map") from None
     lines = [",".join(("frame", "time") + anim.names)]
     for f, t, row in zip(anim.frames, anim.times, anim.values):
         cells = ["" if not np.isfinite(v) else f"{v:.{DECIMALS}f}" for v in row]
@@ -65,23 +71,24 @@ def read_csv(path: str | Path) -> Animation:
 # ---- Blender --------------------------------------------------------------------------------
 
 SCRIPT_HEAD = '''\
-r"""Shape-key animation written by VisemeLab; run it inside Blender.
+"""Shape-key animation written by VisemeLab; run it inside Blender.
 
-    blender character.blend --python {script_name}
+    blender character.blend --python THIS_SCRIPT.py
 or open it in Blender's Text Editor and press Run Script. It keys the shape keys of the mesh
 object named OBJECT_NAME (or of the active object when that is None), creating any shape key
 that is missing (empty, relative to the Basis: sculpt it afterwards), sets the scene's frame
-rate and range, and optionally adds the utterance's audio to the sequencer.
-
-Source: {source}
-Shape keys: {names}
+rate and range, and optionally adds the utterance's audio to the sequencer. SOURCE says what
+the animation was made from.
 """
 import json
 
 import bpy
 
-OBJECT_NAME = {object_name!r}   # e.g. "Human"; None = the active object (else the only mesh)
-AUDIO_PATH = {audio!r}   # a .wav to add to the sequencer at the first frame, or None
+SCRIPT_NAME = {script_name}
+SOURCE = {source}
+SHAPE_KEYS = {names}
+OBJECT_NAME = {object_name}   # e.g. "Human"; None = the active object (else the only mesh)
+AUDIO_PATH = {audio}   # a sound file to add to the sequencer at the first frame, or None
 SET_SCENE = True   # set the scene's fps and frame range to the animation's
 CLEAR_OLD_KEYS = True   # delete earlier keyframes of these shape keys first
 
@@ -108,22 +115,50 @@ def find_object():
     return ob
 
 
-def clear_old_keys(ob, names):
-    """Remove the F-curves of the given shape keys (Blender 2.8-4.x actions)."""
-    ad = ob.data.shape_keys.animation_data if ob.data.shape_keys else None
+def _fcurve_lists(ad):
+    """The F-curve collections of an animation's action (legacy 2.8-4.x, or layered 4.4+)."""
     action = ad.action if ad else None
-    fcurves = getattr(action, "fcurves", None) if action else None
-    if fcurves is None:
-        return
-    paths = {f'key_blocks["{n}"].value' for n in names}
-    for fc in [fc for fc in fcurves if fc.data_path in paths]:
-        fcurves.remove(fc)
+    if action is None:
+        return []
+    if getattr(ad, "action_slot", None) is not None:
+        try:
+            from bpy_extras import anim_utils
+            bag = anim_utils.action_get_channelbag_for_slot(action, ad.action_slot)
+            if bag is not None:
+                return [bag.fcurves]
+        except (ImportError, AttributeError):
+            pass
+    fcurves = getattr(action, "fcurves", None)
+    return [fcurves] if fcurves is not None else []
+
+
+def _escape(name):
+    """The name as Blender writes it inside key_blocks["..."] of a data path."""
+    esc = getattr(getattr(bpy, "utils", None), "escape_identifier", None)
+    return esc(name) if esc else json.dumps(name, ensure_ascii=False)[1:-1]
+
+
+def clear_old_keys(ob, names):
+    """Remove the F-curves of the given shape keys."""
+    ad = ob.data.shape_keys.animation_data if ob.data.shape_keys else None
+    paths = {f'key_blocks["{_escape(n)}"].value' for n in names}
+    for fcurves in _fcurve_lists(ad):
+        for fc in [fc for fc in fcurves if fc.data_path in paths]:
+            fcurves.remove(fc)
 
 
 def add_audio(scene, path, frame):
+    """The sound strip "visemelab audio" at `frame` (an earlier one of that name is replaced)."""
     se = scene.sequence_editor or scene.sequence_editor_create()
     strips = se.strips if hasattr(se, "strips") else se.sequences
-    strips.new_sound("visemelab audio", bpy.path.abspath(path), 1, frame)
+    old = [s for s in strips if s.name.startswith("visemelab audio")]
+    for s in old:
+        strips.remove(s)
+    strip = strips.new_sound("visemelab audio", bpy.path.abspath(path), 1, frame)
+    if getattr(strip, "frame_final_duration", 2) <= 1:
+        print(f"VisemeLab: warning: Blender could not read the audio {path!r} (Blender cannot "
+              f"open some file names, e.g. with a backslash); rename it and rerun")
+    return strip
 
 
 def main():
@@ -163,8 +198,30 @@ if __name__ == "__main__":
 '''
 
 
+def py_literal(value) -> str:
+    """The one way any value is embedded in a generated script: an ASCII-only Python literal.
+
+    Strings (also with quotes, backslashes, newlines or surrogate-escaped bytes of non-UTF-8
+    file names), bytes (decoded as file names), None, numbers and sequences of them; the
+    literal evaluates back to the same value and can never end the string early.
+    """
+    import os
+
+    def plain(v):
+        if isinstance(v, bytes):
+            return os.fsdecode(v)
+        if isinstance(v, os.PathLike):
+            return os.fspath(v)
+        if isinstance(v, (list, tuple)):
+            return tuple(plain(x) for x in v)
+        if v is None or isinstance(v, (str, bool, int, float)):
+            return v
+        return str(v)
+    return ascii(plain(value))
+
+
 def _string_literal(name: str, text: str, width: int = 96) -> str:
-    """`NAME = (...)`: the text as a concatenation of Python literals, one per source line."""
+    """`NAME = (...)`: the text as a concatenation of literals (py_literal), one per source line."""
     parts = text.splitlines(keepends=True) or [""]
     chunks = []
     for p in parts:
@@ -174,18 +231,20 @@ def _string_literal(name: str, text: str, width: int = 96) -> str:
             chunks.append(p[:cut])
             p = p[cut:]
         chunks.append(p)
-    body = "\n".join(f"    {c!r}" for c in chunks)
+    body = "\n".join(f"    {py_literal(c)}" for c in chunks)
     return f"{name} = (\n{body}\n)\n"
 
 
 def blender_script_text(anim: Animation, object_name: str | None = None,
                         audio: str | None = None, source: str = "",
                         script_name: str = "this_script.py") -> str:
-    """A self-contained `bpy` script with the keyframe document embedded as a JSON string."""
-    head = SCRIPT_HEAD.format(script_name=script_name, source=source.replace('"""', "'''") or "-",
-                              names=", ".join(anim.names).replace('"""', "'''"),
-                              object_name=object_name, audio=audio)
-    # one key per line keeps the script readable and diffable
+    """A self-contained `bpy` script with the keyframe document embedded as a JSON string.
+
+    Every embedded string goes through `py_literal`."""
+    head = SCRIPT_HEAD.format(script_name=py_literal(script_name), source=py_literal(source or "-"),
+                              names=py_literal(tuple(anim.names)),
+                              object_name=py_literal(object_name), audio=py_literal(audio))
+    # one key per line keeps the script readable and diffable (json.dumps: ASCII, escaped)
     doc = anim.document()
     lines = ["{" + ",".join(f"{json.dumps(k)}:{json.dumps(v)}" for k, v in doc.items()
                             if k != "keys") + ',"keys":{\n']
@@ -201,7 +260,7 @@ def write_blender_script(anim: Animation, path: str | Path, object_name: str | N
                          audio: str | None = None, source: str = "") -> None:
     """The Blender Python script that keys the shape keys (compile-checked before writing)."""
     text = blender_script_text(anim, object_name, audio, source, Path(path).name)
-    compile(text, str(path), "exec")
+    compile(text, "<visemelab script>", "exec")
     atomic_write_text(path, text)
 
 

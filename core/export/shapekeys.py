@@ -24,6 +24,8 @@ import numpy as np
 from ..errors import BadInput
 from ..fileio import atomic_write_text
 from ..jobs import Job
+from ..jsoncheck import JsonCheck
+from ..jsonvalues import plain as _plain
 from ..model import CHANNELS, FeatureTrack, Interval, SILENCE, Utterance
 from core.resources import resource_path
 
@@ -248,6 +250,10 @@ def _key_from_dict(d, i: int, file, known_channels) -> ShapeKey:
     if not isinstance(name, str) or not name.strip():
         raise BadInput("shape key has no name", file=file, where=where)
     where = f"key {name!r}"
+    if not _is_text(name):
+        raise BadInput("shape key name is not valid Unicode text (it holds a lone surrogate, "
+                       "e.g. from a \\udcXX escape)", file=file, where=where,
+                       hint="use plain letters, digits and underscores")
     if len(name.encode("utf-8")) > 63 or _BAD_NAME.search(name):
         raise BadInput("shape key name must be at most 63 bytes, without commas, double quotes "
                        "or control characters", file=file, where=where)
@@ -286,21 +292,17 @@ def _key_from_dict(d, i: int, file, known_channels) -> ShapeKey:
                     str(d.get("doc", "")), fit)
 
 
+def _is_text(s: str) -> bool:
+    """Whether `s` encodes as UTF-8 (no lone surrogates)."""
+    try:
+        s.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
 def _number(v, where: str, file) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise BadInput(f"expected a finite number, got {v!r}", file=file, where=where)
-    return float(v)
-
-
-def _plain(obj):
-    """JSON-safe copy: numpy scalars → Python numbers."""
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
+    return JsonCheck(file).number(v, where)
 
 
 # ---- fitting --------------------------------------------------------------------------------

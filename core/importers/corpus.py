@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import rate_problem
 from ..errors import BadInput
 from ..features import features_from_markers
 from ..jobs import Job
@@ -82,6 +83,19 @@ def _frame_size(meta: dict) -> tuple[int, int] | None:
     except (KeyError, TypeError, ValueError):
         pass
     return None
+
+
+def _meta_fps(meta: dict, folder: Path) -> float:
+    """corpus.json's frame rate (25 when it gives none); BadInput when it gives nonsense."""
+    value = meta.get("fps", 25.0) or 25.0
+    try:
+        fps = float(value)
+    except (TypeError, ValueError):
+        fps = float("nan")
+    if isinstance(value, bool) or rate_problem(fps) is not None:
+        raise BadInput(f"fps {value!r} is not a frame rate", file=folder / "corpus.json",
+                       where="fps")
+    return fps
 
 
 def _texts(meta: dict) -> dict[str, str]:
@@ -166,8 +180,9 @@ def _read_one(folder: Path, uid: str, files: dict[str, str], phone_tier: str, al
     alignment, warn = read_alignment_checked(tg, phone_tier, alphabet)
     problems.extend(warn)
     track = features if features is not None else None
-    fps = frame_rate(track.times, float(meta.get("fps", 25.0) or 25.0)) if track is not None \
-        else float(meta.get("fps", 25.0) or 25.0)
+    meta_fps = _meta_fps(meta, folder)
+    src = folder / files.get("features", files.get("markers", ""))
+    fps = frame_rate(track.times, meta_fps, file=src) if track is not None else meta_fps
     if track is not None:
         csv_name = str(folder / files.get("features", files.get("markers", "")))
         problems.extend(check_track_covers(alignment, track.end, fps, csv_name, tg.name))

@@ -25,7 +25,7 @@ def ema_utterance(utt_id: str, track: FeatureTrack, alignment: Alignment, source
                   data_path: Path, transcript: str = "", fps: float | None = None) -> Utterance:
     """An Utterance for EMA data; the `.wav` beside the data file (if any) is its audio."""
     wav = data_path.with_suffix(".wav")
-    rate = fps or frame_rate(track.times)
+    rate = fps or frame_rate(track.times, file=data_path)
     n = int(len(track.times))
     rec = Recording(id=utt_id, video=None, audio=wav.name if wav.exists() else None, fps=float(rate),
                     n_frames=n, duration=float(track.times[-1] + 1.0 / rate) if n else 0.0,

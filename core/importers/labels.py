@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
+from ..checks import short, strict_float, time_problem
 from ..errors import BadInput
 from ..model import SILENCE, Alignment, FeatureTrack, Interval
 from ..phonetics import (Inventory, LabelIssue, convert_intervals_report, labels_error,
@@ -31,7 +32,7 @@ def read_lab(path: str | Path) -> list[tuple[float, float, str]]:
             raise BadInput(f"expected 'start end label', got {line.strip()[:60]!r}", file=path,
                            where=f"line {k}")
         try:
-            s, e = float(parts[0]), float(parts[1])
+            s, e = strict_float(parts[0]), strict_float(parts[1])
         except ValueError:
             raise BadInput(f"non-numeric time in {line.strip()[:60]!r}", file=path,
                            where=f"line {k}") from None
@@ -50,7 +51,7 @@ def _read_xlabel(path: Path, lines: list[str]) -> list[tuple[float, float, str]]
         if not parts:
             continue
         try:
-            t = float(parts[0])
+            t = strict_float(parts[0])
         except ValueError:
             raise BadInput(f"non-numeric time in {line.strip()[:60]!r}", file=path,
                            where=f"line {k}") from None
@@ -86,6 +87,8 @@ def make_alignment(rows: Sequence[tuple[float, float, str]], cmap: ChannelMap | 
     named with its time and the nearest known label in one BadInput.
     """
     for k, (s, e, lab) in enumerate(rows):
+        if (why := time_problem(s) or time_problem(e)) is not None:
+            raise BadInput(why, file=file, where=f"label {k + 1} ({short(str(lab))})")
         if e <= s:
             raise BadInput(f"label {lab!r} has a zero or negative duration ({s:.3f}-{e:.3f} s)",
                            file=file, where=f"label {k + 1}")

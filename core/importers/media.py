@@ -6,11 +6,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import BadInput
+from ..videofile import check_opened, check_video_path, container_fps, no_readable_frame
 
 
 @dataclass(frozen=True)
 class VideoInfo:
-    """What the container says of a video: frames (0 if it does not say), fps, (width, height)."""
+    """What the container says of a video: frames (0 if it does not say), fps (0 if it does not
+    say a sane one, by `core.videofile.sane_fps`), (width, height)."""
 
     n_frames: int
     fps: float
@@ -21,27 +23,16 @@ def probe_video(path: str | Path) -> VideoInfo:
     """Open a video and decode its first frame; BadInput if empty, not a video, or frameless."""
     import cv2
 
-    path = Path(path)
-    if not path.is_file():
-        raise BadInput("video file not found" if not path.exists() else
-                       "is a folder, not a video file", file=path)
-    if path.stat().st_size == 0:
-        raise BadInput("video file is empty (0 bytes)", file=path,
-                       hint="re-export or re-copy the recording, or remove it from the folder")
+    path = check_video_path(path)
     cap = _capture(cv2, path)
     try:
-        if not cap.isOpened():
-            raise BadInput("cannot open as a video (unknown format, or a truncated file without "
-                           "its index)", file=path,
-                           hint="check that the file plays, or remove it from the folder")
+        check_opened(cap, path)
         ok, frame = cap.read()
         if not ok or frame is None:
-            raise BadInput("video has no readable frame (zero-length or corrupt)", file=path,
-                           hint="check that the file plays, or remove it from the folder")
-        fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
+            raise no_readable_frame(path)
         n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         h, w = frame.shape[:2]
-        return VideoInfo(max(n, 0), fps if 1.0 <= fps <= 1000.0 else 0.0, (int(w), int(h)))
+        return VideoInfo(max(n, 0), container_fps(cap, fallback=0.0), (int(w), int(h)))
     finally:
         cap.release()
 

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import strict_float
 from ..errors import BadInput
 from .channelmap import ChannelMap, load_channel_map
 from .csvio import read_bytes
@@ -51,7 +52,7 @@ def _ascii_matrix(text: str, path: Path, first_line: int = 1) -> np.ndarray:
             raise BadInput(f"{len(parts)} columns where earlier lines have {width}", file=path,
                            where=f"line {k}", hint="truncated or malformed line")
         try:
-            rows.append([float(p) for p in parts])
+            rows.append([strict_float(p) for p in parts])
         except ValueError:
             bad = next(p for p in parts if not _isfloat(p))
             raise BadInput(f"non-numeric value {bad[:30]!r}", file=path, where=f"line {k}") from None
@@ -62,7 +63,7 @@ def _ascii_matrix(text: str, path: Path, first_line: int = 1) -> np.ndarray:
 
 def _isfloat(s: str) -> bool:
     try:
-        float(s)
+        strict_float(s)
         return True
     except ValueError:
         return False

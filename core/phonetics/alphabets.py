@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Iterable, Literal
 
+from ..checks import label_problem, short
 from ..errors import BadInput
 from ..model import SILENCE, Interval
 from .inventory import Inventory, load_json, nearest_label
@@ -119,24 +120,45 @@ def _candidates(alphabet: str, inv: Inventory) -> list[str]:
     return list(_table(alphabet).labels)
 
 
+def _shares_a_symbol(label: str, candidate: str) -> bool:
+    return bool(set(label.lower()) & set(candidate.lower()))
+
+
+def _looks_ipa(label: str) -> bool:
+    return any(ord(ch) > 127 for ch in label)
+
+
 def suggest(label: str, alphabet: str = "xsampa", inventory: Inventory | None = None) -> str | None:
-    """The known label of `alphabet` nearest to an unknown `label` (for error messages)."""
+    """The known label of `alphabet` nearest to an unknown `label` (for error messages).
+
+    An IPA label in an X-SAMPA tier (ɑ, ɹ, ɒ, ɫ) gets its X-SAMPA
+    spelling; a suggestion that shares no symbol with the label (ɑ → p) is no suggestion.
+    """
     inv = inventory or Inventory.default()
+    s = unicodedata.normalize("NFC", label.strip())
     if alphabet == "xsampa":
-        return inv.nearest(label)
-    key = label.upper() if alphabet == "arpabet" else label
+        return inv.nearest(s)           # spells IPA in X-SAMPA; no unrelated suggestion
+    key = s.upper() if alphabet == "arpabet" else s
     if alphabet == "arpabet":
         key = re.sub(r"[012]$", "", key)
-    return nearest_label(key, _candidates(alphabet, inv), fold_case=alphabet in ("arpabet", "mocha"))
+    near = nearest_label(key, _candidates(alphabet, inv), fold_case=alphabet in ("arpabet", "mocha"))
+    return near if near is not None and _shares_a_symbol(s, near) else None
 
 
 def unknown_label_error(label: str, alphabet: str, inventory: Inventory | None = None,
                         where: str | None = None) -> BadInput:
-    """The BadInput for an unknown label: names the label and suggests the nearest known one."""
+    """The BadInput for an unknown label: names the label and suggests the nearest known one
+    (a label too long to be a phone is said so, without a suggestion)."""
+    if (why := label_problem(label)) is not None:
+        return BadInput(why, where=where, hint="is this the right tier?")
     near = suggest(label, alphabet, inventory)
+    if near is not None and alphabet == "xsampa" and _looks_ipa(label.strip()):
+        hint = (f"{label.strip()!r} is IPA; in X-SAMPA it is {near!r} (or read the tier as IPA: "
+                "--alphabet ipa)")
+    else:
+        hint = f"nearest known label: {near!r}" if near else "no similar known label"
     return BadInput(f"unknown {ALPHABET_NAMES.get(alphabet, alphabet)} phone label {label!r}",
-                    where=where,
-                    hint=f"nearest known label: {near!r}" if near else "no similar known label")
+                    where=where, hint=hint)
 
 
 def to_xsampa(label: str, alphabet: Alphabet = "xsampa", inventory: Inventory | None = None) -> str:
@@ -152,7 +174,7 @@ def to_xsampa(label: str, alphabet: Alphabet = "xsampa", inventory: Inventory | 
         parts = " + ".join(table.split[s])
         raise BadInput(f"{ALPHABET_NAMES[alphabet]} label {s!r} is two phones ({parts}) in one "
                        "interval", hint="convert whole tiers with convert_intervals(), which splits it")
-    xs = _lookup(s, alphabet, inv)
+    xs = None if label_problem(s) else _lookup(s, alphabet, inv)
     if xs is None or xs not in inv:
         raise unknown_label_error(s, alphabet, inv)
     return xs
@@ -190,7 +212,7 @@ def convert_intervals_report(intervals: Iterable, alphabet: Alphabet = "xsampa",
             mid = start + (end - start) / 2.0
             toks += [[start, mid, a, None], [mid, end, b, None]]
         else:
-            xs = _lookup(s, alphabet, inv)
+            xs = None if label_problem(s) else _lookup(s, alphabet, inv)
             if xs is None or xs not in inv:
                 err = unknown_label_error(s, alphabet, inv)
                 issues.append(LabelIssue(start, end, s, err.message, err.hint))
@@ -231,9 +253,12 @@ def labels_error(issues: list[LabelIssue], alphabet: str, file=None, where: str 
     name = ALPHABET_NAMES.get(alphabet, alphabet)
     if len(issues) == 1:
         i = issues[0]
+        if label_problem(i.label):
+            return BadInput(f"{i.message} at {i.start:.3f}-{i.end:.3f} s", file=file, where=where,
+                            hint=i.hint)
         return BadInput(f"unknown {name} phone label {i.label!r} at {i.start:.3f}-{i.end:.3f} s",
                         file=file, where=where, hint=i.hint)
-    parts = [f"{i.label!r} at {i.start:.3f} s" + (f" ({i.hint})" if i.hint else "")
+    parts = [f"{short(i.label)} at {i.start:.3f} s" + (f" ({i.hint})" if i.hint else "")
              for i in issues[:10]]
     more = f"; and {len(issues) - 10} more" if len(issues) > 10 else ""
     return BadInput(f"{len(issues)} unknown {name} phone labels: " + "; ".join(parts) + more,

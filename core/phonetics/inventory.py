@@ -6,6 +6,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..checks import MAX_LABEL_LENGTH, short
 from ..errors import BadInput
 from core.resources import resource_path
 
@@ -41,7 +42,10 @@ def edit_distance(a: str, b: str) -> int:
 
 
 def nearest_label(label: str, candidates, fold_case: bool = False) -> str | None:
-    """The candidate closest to `label` by edit distance (first on ties), None when nothing is close."""
+    """The candidate closest to `label` by edit distance (first on ties), None when nothing is
+    close or the label is longer than any phone label may be (so the work stays bounded)."""
+    if len(label) > MAX_LABEL_LENGTH:
+        return None
     key = label.lower() if fold_case else label
     best, best_d = None, None
     for c in candidates:
@@ -98,7 +102,7 @@ class Inventory:
             return self._index[label]
         except KeyError:
             near = self.nearest(label)
-            raise BadInput(f"unknown phone label {label!r} (not in the X-SAMPA inventory)",
+            raise BadInput(f"unknown phone label {short(label)} (not in the X-SAMPA inventory)",
                            hint=f"nearest known label: {near!r}" if near else None) from None
 
     def vector(self, label: str) -> np.ndarray:
@@ -127,6 +131,8 @@ class Inventory:
         """The known label closest to `label`: itself, an X-SAMPA alias target, else by edit distance."""
         if label in self._index:
             return label
+        if len(label) > MAX_LABEL_LENGTH:
+            return None
         if self._aliases is None:
             self._aliases = load_json("xsampa.json")["aliases"]
         alias = self._aliases.get(label)
@@ -135,7 +141,14 @@ class Inventory:
         for p in self.phones:                       # differs only in case, e.g. "SIL", "D" vs "d"
             if p.lower() == label.lower():
                 return p
-        return nearest_label(label, self.phones)
+        if any(ord(ch) > 127 for ch in label):      # IPA where X-SAMPA was expected: ɑ → A
+            from .alphabets import _ipa_to_xsampa
+            xs = _ipa_to_xsampa(label.strip(), self)
+            if xs in self._index:
+                return xs
+        near = nearest_label(label, self.phones)
+        # a "nearest" label sharing no symbol with the label (ɑ → p) would only mislead
+        return near if near is not None and set(near.lower()) & set(label.lower()) else None
 
 
 @lru_cache(maxsize=1)

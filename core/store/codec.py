@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from ..jsonvalues import json_default as _jsonable
+
 F8 = np.dtype("<f8")
 F4 = np.dtype("<f4")
 I1 = np.dtype("i1")
@@ -21,18 +23,6 @@ def to_blob(a: Any, dtype: np.dtype) -> bytes:
 def from_blob(blob: bytes, dtype: np.dtype, shape: tuple[int, ...], native: type) -> np.ndarray:
     """A writable native-endian array of `shape` decoded from a BLOB written by to_blob."""
     return np.frombuffer(blob, dtype=dtype).reshape(shape).astype(native, copy=True)
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (tuple, set, frozenset)):
-        return list(obj)
-    if hasattr(obj, "as_posix"):
-        return obj.as_posix()
-    raise TypeError(f"cannot store a {type(obj).__name__} as JSON")
 
 
 def dumps(obj: Any) -> str:

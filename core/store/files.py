@@ -1,8 +1,10 @@
 """Project files on disk: check one read-only before use, create one, connect to one, upgrade one."""
 from __future__ import annotations
 
+import errno
 import os
 import re
+import secrets
 import sqlite3
 from importlib import resources
 from pathlib import Path
@@ -94,6 +96,10 @@ def check_contents(con: sqlite3.Connection, path: Path, quick_check: bool = Fals
         raise corrupt(path, "its meta table does not name VisemeLab")
     if version == SCHEMA_VERSION and (missing := sorted(schema_tables() - tables)):
         raise corrupt(path, f"table(s) {', '.join(missing)} are missing")
+    extra = con.execute("SELECT type, name FROM sqlite_master WHERE type IN ('trigger', 'view') "
+                        "ORDER BY name").fetchall()
+    if extra:      # VisemeLab makes none; one added by another program could fail or fake edits
+        raise corrupt(path, f"it holds a {extra[0][0]} {extra[0][1]!r} that VisemeLab never makes")
     if quick_check:
         rows = con.execute("PRAGMA quick_check(5)").fetchall()
         if rows != [("ok",)]:
@@ -160,23 +166,53 @@ def connect(path: Path, readonly: bool = False) -> sqlite3.Connection:
     return con
 
 
-def create_file(path: Path, overwrite: bool = False) -> None:
-    """Write a new empty project at `path` (via a temporary file, so there is never half a project)."""
+class ProjectExists(ProjectError):
+    """Another program made the project file while this one was being made."""
+
+
+def check_new_path(path: Path) -> None:
+    """BadInput unless `path` can be a new project: a .vlab name whose folder exists or can be
+    made (it is made)."""
     if path.suffix.lower() != SUFFIX:
         raise BadInput(f"a project file name must end in {SUFFIX}", file=str(path),
                        hint=f"use {path.with_suffix(SUFFIX).name}")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise BadInput(f"cannot make the folder for the new project ({exc.strerror})",
-                       file=str(path)) from exc
-    if path.exists() or path.is_symlink():
-        if not overwrite:
-            raise ProjectError(f"{path}: already exists; VisemeLab does not replace a project "
-                               f"file (choose another name, or open this one)")
-        if not path.is_file():
-            raise ProjectError(f"{path}: exists and is not a file; not replacing it")
-    tmp = path.with_name(f".{path.name}.new-{os.getpid()}")
+        raise BadInput(f"cannot make the folder for the new project ({exc.strerror or exc})",
+                       file=str(path)) from None
+
+
+def _unwritable(path: Path, exc: BaseException) -> ProjectError:
+    reason = getattr(exc, "strerror", None) or str(exc)
+    return ProjectError(f"{path}: cannot create the project here ({reason}); is the folder "
+                        "writable and the disk not full?")
+
+
+def _clean_stale(path: Path) -> None:
+    """Remove temporary files of project creations whose process has died (killed mid-import)."""
+    prefix = f".{path.name}.new-"
+    for tmp in path.parent.glob(prefix + "*"):
+        pid = tmp.name[len(prefix):].split(".")[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+
+
+def new_file(path: Path) -> Path:
+    """Write a new empty project beside `path` under a temporary name; return that name.
+
+    Nothing appears at `path` itself: publish() puts it there, so there is never half a project
+    and an interrupted creation leaves no empty one.
+    """
+    check_new_path(path)
+    _clean_stale(path)
+    tmp = path.with_name(f".{path.name}.new-{os.getpid()}.{secrets.token_hex(4)}")
     for p in (tmp, *sidecars(tmp)):
         p.unlink(missing_ok=True)
     try:
@@ -193,14 +229,55 @@ def create_file(path: Path, overwrite: bool = False) -> None:
             con.execute("COMMIT")
         finally:
             con.close()
-        for p in sidecars(path):  # a stale WAL of the replaced file must never meet the new one
-            p.unlink(missing_ok=True)
-        os.replace(tmp, path)
+    except (OSError, sqlite3.Error) as exc:
+        discard(tmp)
+        raise _unwritable(path, exc) from None
+    return tmp
+
+
+def discard(tmp: Path) -> None:
+    """Remove a temporary project file and its sidecars."""
+    for p in (tmp, *sidecars(tmp)):
+        p.unlink(missing_ok=True)
+
+
+def publish(tmp: Path, path: Path, overwrite: bool = False) -> None:
+    """Move a finished temporary project to `path`; ProjectExists if one appeared there meanwhile
+    (without overwrite a hard link makes the move fail rather than replace it)."""
+    try:
+        if overwrite:
+            for p in sidecars(path):  # a stale WAL of the replaced file must never meet the new one
+                p.unlink(missing_ok=True)
+            os.replace(tmp, path)
+        else:
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                raise ProjectExists(f"{path}: another program made this project meanwhile") from None
+            except OSError as exc:
+                if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EXDEV, errno.EMLINK):
+                    raise
+                if path.exists():     # no hard links here (some network drives): check, then move
+                    raise ProjectExists(f"{path}: another program made this project meanwhile")
+                os.replace(tmp, path)
+    except ProjectError:
+        raise
     except OSError as exc:
-        raise ProjectError(f"{path}: cannot create the project ({exc.strerror or exc})") from exc
+        raise _unwritable(path, exc) from None
     finally:
-        for p in (tmp, *sidecars(tmp)):
-            p.unlink(missing_ok=True)
+        discard(tmp)
+
+
+def create_file(path: Path, overwrite: bool = False) -> None:
+    """Write a new empty project at `path` (via a temporary file, so there is never half a project)."""
+    check_new_path(path)
+    if path.exists() or path.is_symlink():
+        if not overwrite:
+            raise ProjectError(f"{path}: already exists; VisemeLab does not replace a project "
+                               f"file (choose another name, or open this one)")
+        if not path.is_file():
+            raise ProjectError(f"{path}: exists and is not a file; not replacing it")
+    publish(new_file(path), path, overwrite)
 
 
 def upgrade(path: Path, version: int) -> Path:

@@ -9,7 +9,11 @@ import numpy as np
 
 from ..errors import BadInput, ProjectError
 from ..model import MarkerTrack, PointStatus
+from ..checks import MAX_FRAMES
 from .codec import F4, F8, I1, from_blob, now, real, to_blob, unreal
+from .rows import Row, one, rows
+
+MAX_MARKERS = 1000
 
 _STATUS_VALUES = np.array([int(s) for s in PointStatus], dtype=np.int64)
 
@@ -33,9 +37,9 @@ class Correction:
 
 def track_shape(con: sqlite3.Connection, rec_id: str) -> tuple[int, int] | None:
     """(n_frames, n_markers) of the stored track of rec_id, or None when it has none."""
-    row = con.execute("SELECT n_frames, n_markers FROM marker_tracks WHERE recording = ?",
-                      (rec_id,)).fetchone()
-    return None if row is None else (int(row[0]), int(row[1]))
+    row = one(con, "marker_tracks", "SELECT recording, n_frames, n_markers FROM marker_tracks "
+              "WHERE recording = ?", (rec_id,), key=("recording",))
+    return None if row is None else (row.int("n_frames"), row.int("n_markers", 0, MAX_MARKERS))
 
 
 def _check_status(status: np.ndarray, where: str) -> None:
@@ -103,25 +107,45 @@ def load_markers(con: sqlite3.Connection, rec_id: str) -> MarkerTrack | None:
     if shape is None:
         return None
     f, m = shape
-    names = tuple(r[0] for r in con.execute(
-        "SELECT name FROM marker_names WHERE recording = ? ORDER BY idx", (rec_id,)))
-    rows = con.execute("SELECT time, xy, status, conf FROM marker_frames WHERE recording = ? "
-                       "ORDER BY frame", (rec_id,)).fetchall()
-    if len(rows) != f or len(names) != m:
+    names = tuple(r.text("name") for r in rows(
+        con, "marker_names", "SELECT recording, idx, name FROM marker_names WHERE recording = ? "
+        "ORDER BY idx", (rec_id,), key=("recording", "idx")))
+    frames = list(rows(con, "marker_frames", "SELECT recording, frame, time, xy, status, conf "
+                       "FROM marker_frames WHERE recording = ? ORDER BY frame", (rec_id,),
+                       key=("recording", "frame")))
+    if len(frames) != f or len(names) != m:
         raise ProjectError(f"the marker track of {rec_id!r} is damaged in the project file "
-                           f"({len(rows)} of {f} frames, {len(names)} of {m} marker names)")
-    times, xy, status, conf = zip(*rows) if rows else ((), (), (), ())
+                           f"({len(frames)} of {f} frames, {len(names)} of {m} marker names)")
+    times = np.array([unreal(r.time("time", nullable=True)) for r in frames], dtype=np.float64)
+    xy, status, conf = (b"".join(blobs) for blobs in zip(*(_point_blobs(r, m) for r in frames))) \
+        if frames else (b"", b"", b"")
     track = MarkerTrack(
-        markers=names,
-        times=np.array([unreal(t) for t in times], dtype=np.float64),
-        xy=from_blob(b"".join(xy), F8, (f, m, 2), np.float64),
-        status=from_blob(b"".join(status), I1, (f, m), np.int8),
-        conf=from_blob(b"".join(conf), F4, (f, m), np.float32))
-    for frame, marker, reason in con.execute(
-            "SELECT frame, marker, reason FROM marker_flags WHERE recording = ? "
-            "ORDER BY frame, marker, seq", (rec_id,)):
-        track.flags.setdefault((frame, marker), []).append(reason)
+        markers=names, times=times,
+        xy=from_blob(xy, F8, (f, m, 2), np.float64),
+        status=from_blob(status, I1, (f, m), np.int8),
+        conf=from_blob(conf, F4, (f, m), np.float32))
+    _check_points(frames, track.xy, track.status)
+    for r in rows(con, "marker_flags", "SELECT recording, frame, marker, seq, reason FROM "
+                  "marker_flags WHERE recording = ? ORDER BY frame, marker, seq", (rec_id,),
+                  key=("recording", "frame", "marker", "seq")):
+        frame, marker = r.int("frame", 0, max(f - 1, 0)), r.int("marker", -1, m - 1)
+        track.flags.setdefault((frame, marker), []).append(r.text("reason"))
     return track
+
+
+def _point_blobs(r: Row, m: int) -> tuple[bytes, bytes, bytes]:
+    """The xy, status and conf BLOBs of one marker_frames row, of the lengths m markers need."""
+    return r.blob("xy", 16 * m), r.blob("status", m), r.blob("conf", 4 * m)
+
+
+def _check_points(frames: list[Row], xy: np.ndarray, status: np.ndarray) -> None:
+    """CorruptRow naming the first frame row with an unknown status or an infinite coordinate."""
+    bad = ~np.isin(status, _STATUS_VALUES).all(axis=-1)
+    if bad.any():
+        raise frames[int(np.flatnonzero(bad)[0])].fail("status", "holds an unknown point status")
+    bad = np.isinf(xy).reshape(len(xy), -1).any(axis=1)
+    if bad.any():
+        raise frames[int(np.flatnonzero(bad)[0])].fail("xy", "holds an infinite coordinate")
 
 
 def update_points(con: sqlite3.Connection, rec_id: str, frames, marker_idx, xy, status, conf,
@@ -150,9 +174,15 @@ def update_points(con: sqlite3.Connection, rec_id: str, frames, marker_idx, xy, 
                        f"({f} frames, {m} markers)", where=where)
     _check_status(st, where)
     touched: dict[int, list[np.ndarray]] = {}
-    select = "SELECT xy, status, conf FROM marker_frames WHERE recording = ? AND frame = ?"
+    select = ("SELECT recording, frame, xy, status, conf FROM marker_frames WHERE recording = ? "
+              "AND frame = ?")
     for frame in np.unique(fr).tolist():
-        bxy, bst, bcf = con.execute(select, (rec_id, frame)).fetchone()
+        row = one(con, "marker_frames", select, (rec_id, frame), key=("recording", "frame"))
+        if row is None:
+            raise ProjectError(f"the marker track of {rec_id!r} has no row for frame {frame}")
+        bxy, bst, bcf = _point_blobs(row, m)
+        _check_points([row], from_blob(bxy, F8, (1, m, 2), np.float64),
+                      from_blob(bst, I1, (1, m), np.int8))
         touched[frame] = [from_blob(bxy, F8, (m, 2), np.float64),
                           from_blob(bst, I1, (m,), np.int8), from_blob(bcf, F4, (m,), np.float32)]
     for i in range(n):  # in order, so the last of repeated points wins
@@ -184,11 +214,11 @@ def marker_index(con: sqlite3.Connection, rec_id: str, marker: int | str) -> int
     """The index of a marker given by index or name, checked against the stored track."""
     shape = track_shape(con, rec_id)
     if isinstance(marker, str):
-        row = con.execute("SELECT idx FROM marker_names WHERE recording = ? AND name = ?",
-                          (rec_id, marker)).fetchone()
+        row = one(con, "marker_names", "SELECT recording, idx FROM marker_names WHERE recording = ? "
+                  "AND name = ?", (rec_id, marker), key=("recording", "idx"))
         if row is None:
             raise BadInput(f"recording {rec_id!r} has no marker {marker!r}")
-        return int(row[0])
+        return row.int("idx", 0, MAX_MARKERS)
     marker = int(marker)
     if marker < 0 or (shape is not None and marker >= shape[1]):
         raise BadInput(f"marker index {marker} is outside the track of {rec_id!r}")
@@ -215,7 +245,11 @@ def log_correction(con: sqlite3.Connection, rec_id: str, frame: int, marker: int
 
 def corrections(con: sqlite3.Connection, rec_id: str) -> list[Correction]:
     """The correction log of rec_id, oldest first."""
-    return [Correction(i, rec_id, fr, mk, (unreal(ox), unreal(oy)), (unreal(nx), unreal(ny)), t, note)
-            for i, fr, mk, ox, oy, nx, ny, t, note in con.execute(
-                "SELECT id, frame, marker, old_x, old_y, new_x, new_y, time, note FROM corrections "
-                "WHERE recording = ? ORDER BY id", (rec_id,))]
+    def xy(r: Row, a: str, b: str) -> tuple[float, float]:
+        return unreal(r.real(a, nullable=True)), unreal(r.real(b, nullable=True))
+    return [Correction(r.int("id", 0, 2 ** 63 - 1), rec_id, r.int("frame"),
+                       r.int("marker", -1, MAX_MARKERS), xy(r, "old_x", "old_y"),
+                       xy(r, "new_x", "new_y"), r.text("time"), r.text("note"))
+            for r in rows(con, "corrections", "SELECT id, frame, marker, old_x, old_y, new_x, new_y, "
+                          "time, note FROM corrections WHERE recording = ? ORDER BY id", (rec_id,),
+                          key=("id",))]

@@ -8,6 +8,7 @@ e.g. through a queued Qt signal, before touching widgets).
 """
 from __future__ import annotations
 
+import contextlib
 import sqlite3
 import threading
 from contextlib import contextmanager
@@ -17,10 +18,11 @@ from typing import Iterator
 
 from ..errors import BadInput, ProjectError
 from ..model import Alignment, FeatureTrack, MarkerTrack, Recording, Utterance, VisemeDB
-from . import files, markers as mk, records as rc
+from . import files, markers as mk, records as rc, versions as vs
 from .markers import Correction, FlagsArg
 from .migrations import SCHEMA_VERSION
-from .signals import ProjectEvents, merge_events
+from .rows import CorruptRow
+from .signals import ProjectEvents, StoreEvent, Topic, merge_events
 
 LOCK_TIMEOUT = 120.0
 """Seconds an edit waits for another thread's transaction before failing with ProjectError."""
@@ -31,7 +33,7 @@ class _ThreadState:
     con: sqlite3.Connection
     depth: int = 0                       # nesting of transaction() in this thread
     reading: int = 0                     # nesting of read snapshots
-    pending: list[tuple[str, tuple]] = field(default_factory=list)   # events of the open transaction
+    pending: list[StoreEvent] = field(default_factory=list)   # events of the open transaction
 
 
 class Project:
@@ -60,6 +62,29 @@ class Project:
         path = Path(path).expanduser().resolve()
         files.create_file(path, overwrite=overwrite)
         return cls.open(path)
+
+    @classmethod
+    @contextmanager
+    def creating(cls, path: str | Path) -> Iterator["Project"]:
+        """A new project, filled inside the block and put at `path` only when the block ends
+        well; ProjectExists (the block's work undone) if another program made `path` meanwhile.
+
+        Nothing is at `path` while the block runs, so an interrupted first import leaves no
+        empty project, and two first imports never replace each other's file.
+        """
+        path = Path(path).expanduser().resolve()
+        tmp = files.new_file(path)
+        try:
+            project = cls.open(tmp)
+            project.root = path.parent
+            try:
+                yield project
+            finally:
+                project.close()
+        except BaseException:
+            files.discard(tmp)
+            raise
+        files.publish(tmp, path)
 
     @classmethod
     def open(cls, path: str | Path, readonly: bool = False, quick_check: bool = True) -> "Project":
@@ -156,13 +181,19 @@ class Project:
 
     @contextmanager
     def _errors(self) -> Iterator[None]:
-        """Turn SQLite's errors about the file into ProjectError."""
+        """Turn SQLite's errors about the file into ProjectError (a corrupt row names the file)."""
         try:
             yield
+        except CorruptRow as exc:
+            if exc.path is not None:
+                raise
+            raise exc.with_path(self.path) from None
         except sqlite3.OperationalError as exc:
             text = str(exc)
             if "locked" in text or "busy" in text:
-                raise ProjectError(f"{self.path}: is locked by another program ({text})") from exc
+                raise ProjectError(f"{self.path}: the project is busy: another program or "
+                                   f"import is writing to it ({text}); try again when it is "
+                                   "done") from exc
             if "readonly" in text or "read-only" in text:
                 raise ProjectError(f"{self.path}: cannot be written ({text})") from exc
             if "disk" in text or "I/O" in text or "full" in text:
@@ -186,8 +217,8 @@ class Project:
         if st.depth == 0:
             with self._operation():
                 events = yield from self._transaction(st)
-            for name, args in events:  # after the commit, outside every lock
-                getattr(self.events, name).emit(*args)
+            for event in events:  # after the commit, outside every lock
+                self.events.emit(event)
         else:
             yield from self._transaction(st)
 
@@ -218,11 +249,16 @@ class Project:
                 st.depth -= 1
                 if outer:
                     st.pending.clear()
-                    st.con.execute("ROLLBACK")
                 else:
                     del st.pending[n_pending:]
-                    st.con.execute(f"ROLLBACK TO {savepoint}")
-                    st.con.execute(f"RELEASE {savepoint}")
+                # SQLite may have rolled back already (disk full, I/O error): never mask the cause
+                if st.con.in_transaction:
+                    with contextlib.suppress(sqlite3.Error):
+                        if outer:
+                            st.con.execute("ROLLBACK")
+                        else:
+                            st.con.execute(f"ROLLBACK TO {savepoint}")
+                            st.con.execute(f"RELEASE {savepoint}")
                 raise
             st.depth -= 1
             if outer:
@@ -244,13 +280,13 @@ class Project:
         return events
 
     @contextmanager
-    def _write(self, event: str | None = None, *args) -> Iterator[sqlite3.Connection]:
+    def _write(self, event: StoreEvent | None = None) -> Iterator[sqlite3.Connection]:
         """One edit: its own transaction, or part of the thread's open one; queues its event."""
         with self.transaction():
             st = self._state()
             yield st.con
             if event is not None:
-                st.pending.append((event, args))
+                st.pending.append(event)
 
     @contextmanager
     def _read(self) -> Iterator[sqlite3.Connection]:
@@ -281,6 +317,31 @@ class Project:
             rows = [str(r[0]) for r in con.execute("PRAGMA integrity_check(20)")]
         return [] if rows == ["ok"] else rows
 
+    def verify(self) -> None:
+        """Decode every row once; CorruptRow names table, row and column of the first bad value.
+
+        For a workstation about to show the project: a damaged row is refused at open, with a
+        message, rather than when a view meets it.
+        """
+        with self._read() as con:
+            for rec in rc.recordings(con):
+                mk.load_markers(con, rec.id)
+                mk.corrections(con, rec.id)
+                rc.load_alignment(con, rec.id)
+                rc.load_features(con, rec.id)
+                for kind in rc.MEDIA_KINDS:
+                    rel = rc.media_rel(con, rec.id, kind)
+                    if rel is not None:
+                        try:
+                            rc.resolve_media(con, rec.id, kind, rel, self.root)
+                        except BadInput:
+                            pass             # said by missing_media(), relinked when asked
+            rc.load_viseme_db(con)
+            rc.viseme_db_report(con)
+            rc.evaluations(con)
+            for m in rc.models(con):
+                rc.load_model(con, m["name"])
+
     def meta(self) -> dict[str, str]:
         """The meta table (application, schema_version, created, created_with, ...)."""
         with self._read() as con:
@@ -290,12 +351,13 @@ class Project:
 
     def add_recording(self, rec: Recording) -> None:
         """Add a recording; absolute media paths are stored relative to the project folder."""
-        with self._write("recordings_changed") as con:
+        with self._write(StoreEvent(Topic.RECORDINGS)) as con:
             rc.add_recording(con, rec, self.root)
+            vs.data_edited(con, f"recording {rec.id} added")
 
     def update_recording(self, rec: Recording) -> None:
         """Replace the stored fields of the recording with id rec.id."""
-        with self._write("recordings_changed") as con:
+        with self._write(StoreEvent(Topic.RECORDINGS)) as con:
             rc.update_recording(con, rec, self.root)
 
     def recordings(self) -> list[Recording]:
@@ -313,15 +375,45 @@ class Project:
 
     def remove_recording(self, rec_id: str) -> None:
         """Remove a recording with its markers, corrections, alignment and features (not media)."""
-        with self._write("recordings_changed") as con:
+        with self._write(StoreEvent(Topic.RECORDINGS)) as con:
             rc.require_recording(con, rec_id)
             con.execute("DELETE FROM recordings WHERE id = ?", (rec_id,))
+            vs.data_edited(con, f"recording {rec_id} removed")
+            con.execute("DELETE FROM meta WHERE key = ?", (f"tracking_method/{rec_id}",))
+
+    def tracking_method(self, rec_id: str) -> str | None:
+        """The tracking method chosen for a recording ("markers" | "markerless"), None if unset."""
+        with self._read() as con:
+            row = con.execute("SELECT value FROM meta WHERE key = ?",
+                              (f"tracking_method/{rec_id}",)).fetchone()
+        return None if row is None else str(row[0])
+
+    def set_tracking_method(self, rec_id: str, method: str | None) -> None:
+        """Store (or with None clear) a recording's tracking method."""
+        if method not in (None, "markers", "markerless"):
+            raise BadInput(f"tracking method must be markers or markerless, not {method!r}")
+        with self._write(StoreEvent(Topic.RECORDINGS)) as con:
+            rc.require_recording(con, rec_id)
+            con.execute("DELETE FROM meta WHERE key = ?", (f"tracking_method/{rec_id}",))
+            if method is not None:
+                con.execute("INSERT INTO meta (key, value) VALUES (?, ?)",
+                            (f"tracking_method/{rec_id}", method))
 
     def media_path(self, rec_id: str, kind: str) -> Path | None:
-        """The absolute path of a recording's "video" or "audio" (None if it has none)."""
+        """The absolute path of a recording's "video" or "audio" (None if it has none).
+
+        The one resolver of stored media paths: BadInput (naming the project) for a path that
+        is absolute or leads out of the project folder and the folders media came from.
+        """
         with self._read() as con:
             rel = rc.media_rel(con, rec_id, kind)
-        return None if rel is None else rc.absolute_media(rel, self.root)
+            if rel is None:
+                return None
+            try:
+                return rc.resolve_media(con, rec_id, kind, rel, self.root)
+            except BadInput as exc:
+                raise BadInput(exc.message, file=str(self.path), where=exc.where,
+                               hint=exc.hint) from None
 
     def relink_media(self, rec_id: str, kind: str, new_abs_path: str | Path | None) -> None:
         """Point a recording's media at another file (stored relative); tracks are kept."""
@@ -331,8 +423,8 @@ class Project:
             if not p.is_file():
                 raise BadInput("there is no such media file", file=str(p))
             rel = rc.relative_media(p, self.root)
-        with self._write("recordings_changed") as con:
-            rc.set_media(con, rec_id, kind, rel)
+        with self._write(StoreEvent(Topic.RECORDINGS)) as con:
+            rc.set_media(con, rec_id, kind, rel, self.root)
 
     def missing_media(self) -> list[tuple[str, str, str]]:
         """(rec_id, kind, stored relative path) of every media file that is not there."""
@@ -343,9 +435,10 @@ class Project:
 
     def save_markers(self, rec_id: str, track: MarkerTrack | None) -> None:
         """Replace the whole marker track of a recording (None removes it)."""
-        with self._write("markers_changed", rec_id, None) as con:
+        with self._write(StoreEvent(Topic.MARKERS, rec_id)) as con:
             rc.require_recording(con, rec_id)
             mk.save_markers(con, rec_id, track)
+            vs.data_edited(con, f"markers of {rec_id}")
 
     def load_markers(self, rec_id: str) -> MarkerTrack | None:
         """The marker track of a recording, or None when it has none."""
@@ -364,12 +457,13 @@ class Project:
             rc.require_recording(st.con, rec_id)
             frames_touched = mk.update_points(st.con, rec_id, frames, marker_idx, xy, status, conf,
                                               flags)
-            st.pending.append(("markers_changed", (rec_id, frames_touched)))
+            vs.data_edited(st.con, f"markers of {rec_id}")
+            st.pending.append(StoreEvent(Topic.MARKERS, rec_id, tuple(frames_touched)))
 
     def log_correction(self, rec_id: str, frame: int, marker: int | str, old_xy, new_xy,
                        note: str = "") -> Correction:
         """Append a manual correction of one point to the recording's correction log."""
-        with self._write("corrections_changed", rec_id) as con:
+        with self._write(StoreEvent(Topic.CORRECTIONS, rec_id)) as con:
             rc.require_recording(con, rec_id)
             return mk.log_correction(con, rec_id, frame, marker, old_xy, new_xy, note)
 
@@ -382,9 +476,10 @@ class Project:
 
     def save_alignment(self, rec_id: str, alignment: Alignment | None) -> None:
         """Replace the alignment of a recording (None removes it)."""
-        with self._write("alignment_changed", rec_id) as con:
+        with self._write(StoreEvent(Topic.ALIGNMENT, rec_id)) as con:
             rc.require_recording(con, rec_id)
             rc.save_alignment(con, rec_id, alignment)
+            vs.data_edited(con, f"alignment of {rec_id}")
 
     def load_alignment(self, rec_id: str) -> Alignment | None:
         with self._read() as con:
@@ -392,9 +487,10 @@ class Project:
 
     def save_features(self, rec_id: str, features: FeatureTrack | None) -> None:
         """Replace the feature track of a recording (None removes it)."""
-        with self._write("features_changed", rec_id) as con:
+        with self._write(StoreEvent(Topic.FEATURES, rec_id)) as con:
             rc.require_recording(con, rec_id)
             rc.save_features(con, rec_id, features)
+            vs.data_edited(con, f"features of {rec_id}")
 
     def load_features(self, rec_id: str) -> FeatureTrack | None:
         with self._read() as con:
@@ -402,14 +498,26 @@ class Project:
 
     # ------------------------------------------------------------ viseme database, models
 
-    def save_viseme_db(self, db: VisemeDB, report: dict) -> None:
-        """Replace the project's viseme database and its build report."""
-        with self._write("database_changed") as con:
+    def save_viseme_db(self, db: VisemeDB, report: dict, data_version: int | None = None) -> None:
+        """Replace the project's viseme database and its build report; record the data version
+        it was built from (read it with versions() before reading the utterances; None: now)."""
+        with self._write(StoreEvent(Topic.DATABASE)) as con:
             rc.save_viseme_db(con, db, report)
+            vs.database_built(con, data_version)
 
     def load_viseme_db(self) -> VisemeDB | None:
         with self._read() as con:
             return rc.load_viseme_db(con)
+
+    def versions(self) -> dict:
+        """{"data", "database", "database_data", "data_changed"}: see core.store.versions."""
+        with self._read() as con:
+            return vs.versions(con)
+
+    def load_viseme_db_versioned(self) -> tuple[VisemeDB | None, int | None]:
+        """The viseme database and its database version, read in one snapshot."""
+        with self._read() as con:
+            return rc.load_viseme_db(con), vs.get_int(con, vs.DATABASE)
 
     def viseme_db_report(self) -> dict | None:
         """The build report saved with the viseme database, or None when there is no database."""
@@ -418,7 +526,7 @@ class Project:
 
     def save_model(self, name: str, model_json: str, meta: dict) -> None:
         """Store (or replace) a model's JSON text under a name, with metadata."""
-        with self._write("models_changed") as con:
+        with self._write(StoreEvent(Topic.MODELS)) as con:
             rc.save_model(con, name, model_json, meta)
 
     def load_model(self, name: str) -> str:
@@ -427,7 +535,7 @@ class Project:
             return rc.load_model(con, name)
 
     def remove_model(self, name: str) -> None:
-        with self._write("models_changed") as con:
+        with self._write(StoreEvent(Topic.MODELS)) as con:
             rc.remove_model(con, name)
 
     def models(self) -> list[dict]:
@@ -437,7 +545,7 @@ class Project:
 
     def save_evaluation(self, name: str, result: dict) -> None:
         """Store (or replace) an evaluation result (JSON-able dict) under a name."""
-        with self._write("evaluations_changed") as con:
+        with self._write(StoreEvent(Topic.EVALUATIONS)) as con:
             rc.save_evaluation(con, name, result)
 
     def evaluations(self) -> list[dict]:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import BadInput
+from core.importers.csvio import read_markers_table
 from core.model import MARKERS, MarkerTrack, PointStatus
 
 
@@ -49,40 +49,16 @@ def track_to_csv(track: MarkerTrack, frames=None) -> str:
 
 
 def read_track_csv(path: str | Path, fps: float = 25.0) -> MarkerTrack:
-    """A track from a track CSV or a corpus markers.csv (one row per frame, frames 0..N-1)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise BadInput(f"cannot read: {exc.strerror or exc}", file=str(path)) from None
-    rows = list(csv.reader(io.StringIO(text)))
-    if not rows:
-        raise BadInput("empty file", file=str(path))
-    head = [h.strip() for h in rows[0]]
-    need = ["frame", "time"] + [f"{m}_{a}" for m in MARKERS for a in "xy"]
-    missing = [c for c in need if c not in head]
-    if missing:
-        raise BadInput(f"missing column(s): {', '.join(missing)}", file=str(path), where="line 1")
-    col = {h: i for i, h in enumerate(head)}
-    body = [r for r in rows[1:] if any(c.strip() for c in r)]
-    n = max((int(r[col["frame"]]) for r in body), default=-1) + 1
-    track = MarkerTrack.empty(n, fps)
-    for k, r in enumerate(body, start=2):
-        try:
-            f = int(r[col["frame"]])
-            track.times[f] = float(r[col["time"]])
-            for i, m in enumerate(MARKERS):
-                xs, ys = r[col[f"{m}_x"]].strip(), r[col[f"{m}_y"]].strip()
-                if xs and ys:
-                    track.xy[f, i] = (float(xs), float(ys))
-                    track.status[f, i] = PointStatus.AUTO
-                    track.conf[f, i] = 1.0
-                if f"{m}_status" in col and r[col[f"{m}_status"]].strip():
-                    track.status[f, i] = PointStatus.parse(r[col[f"{m}_status"]])
-                if f"{m}_conf" in col and r[col[f"{m}_conf"]].strip():
-                    track.conf[f, i] = float(r[col[f"{m}_conf"]])
-        except (ValueError, IndexError, KeyError) as exc:
-            raise BadInput(f"bad value ({exc})", file=str(path), where=f"line {k}") from None
-    bad = ~np.isfinite(track.xy).all(axis=2) & (track.status != PointStatus.MISSING)
-    track.status[bad] = PointStatus.MISSING
+    """A track from a track CSV or a corpus markers.csv, one row per frame at its frame number.
+
+    Read by the one marker-CSV reader (`core.importers.csvio`, same checks and error format);
+    frames the file skips (e.g. a `--start` range) are MISSING, at times frame / fps.
+    """
+    frames, rows = read_markers_table(path)
+    if np.array_equal(frames, np.arange(len(frames))):
+        return rows
+    n = int(frames[-1]) + 1 if len(frames) else 0
+    track = MarkerTrack.empty(n, fps, rows.markers)
+    track.times[frames] = rows.times
+    track.xy[frames], track.status[frames], track.conf[frames] = rows.xy, rows.status, rows.conf
     return track

@@ -238,7 +238,7 @@ class _Grid:
     R: int
     ring: np.ndarray        # flat offsets of the ring
     core: np.ndarray        # flat offsets of the inner window
-    moments: np.ndarray     # (W*W, 6) float32
+    moments: np.ndarray     # (W*W, 9) float32
     disc: np.ndarray        # (W*W,) bool inside the round window
     both: np.ndarray        # (len(ring) + len(core),) ring then core offsets
     disc_f: np.ndarray      # (W*W,) float32 1.0 inside the round window
@@ -272,8 +272,9 @@ def _template(win: int) -> _Template:
         r2 = cy ** 2 + cx ** 2
         disc = r2 <= (win + 0.5) ** 2
         small = r2 <= (win - 0.5) ** 2
-        mom = np.stack([disc, disc * cx, disc * cy, small, small * cx, small * cy],
-                       axis=1).astype(np.float32)
+        mom = np.stack([disc, disc * cx, disc * cy, small, small * cx, small * cy,
+                        disc * cx * cx, disc * cy * cy, disc * cx * cy],
+                       axis=1).astype(np.float32)   # the last three: the blob's shape
         t = _TEMPLATES[win] = _Template(R, (yy[ring], xx[ring]), (cy, cx), mom, disc)
     return t
 
@@ -371,7 +372,8 @@ _hypot = math.hypot
 
 
 def measure_lists(gray: np.ndarray, xs: list[float], ys: list[float], win: int,
-                  iters: int = 1, settle: float = 0.5, box: Box | None = None
+                  iters: int = 1, settle: float = 0.5, box: Box | None = None,
+                  shape: list[float] | None = None
                   ) -> tuple[list[float], list[float], list[float], list[bool], list[float],
                              list[float]]:
     """measure() on plain lists of floats, returning lists: the tracker's per-frame kernel.
@@ -445,7 +447,25 @@ def measure_lists(gray: np.ndarray, xs: list[float], ys: list[float], win: int,
               for a, c, b, d, h, m in zip(xi, xc, yi, yc, hl, mom)]
     shift = [_hypot(m[4] / m[3] - o[0], m[5] / m[3] - o[1]) if m[3] > 0 else 0.0
              for m, o in zip(mom, off)]
+    if shape is not None:
+        shape[:] = [elongation(m, o) for m, o in zip(mom, off)]
     return xs, ys, hl, ok, shift, [float(v) for v in area]
+
+
+def elongation(m, off) -> float:
+    """Variance ratio (major / minor axis) of a window's half-height weights: about 1 for a
+    round marker, large when something bright (teeth, a highlight, another marker) joins it."""
+    s = m[0]
+    if s <= 0:
+        return 1.0
+    ox, oy = off
+    vxx = m[6] / s - ox * ox
+    vyy = m[7] / s - oy * oy
+    vxy = m[8] / s - ox * oy
+    tr = 0.5 * (vxx + vyy)
+    d = math.sqrt(max(0.0, 0.25 * (vxx - vyy) ** 2 + vxy * vxy))
+    lo = tr - d
+    return (tr + d) / lo if lo > 1e-6 else 99.0
 
 
 def centroid_window(gray: np.ndarray, x: float, y: float, win: int

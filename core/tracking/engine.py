@@ -19,7 +19,8 @@ from core.model import MARKERS, Alignment, MarkerTrack, PointStatus
 
 from .detect import DetectParams, detect
 from .identify import check_init, find_layout, snap_init
-from .qc import add_flags, bilabial_flags, count_reasons, flagged_frames
+from .qc import add_flags, bilabial_flags, count_reasons
+from .review import queue_summary
 from .tracker import StepResult, Tracker, TrackParams
 from .video import VideoReader
 
@@ -48,7 +49,7 @@ class TrackReport:
     size: tuple[int, int] = (0, 0)
     times_source: str = "nominal"
     flags_by_reason: dict[str, int] = field(default_factory=dict)
-    flagged_frames: int = 0
+    flagged_frames: int = 0           # frames in the review queue (flagged, missing, interp.)
     flagged_points: int = 0
     missing_points: int = 0
     interpolated_points: int = 0
@@ -116,7 +117,8 @@ def _auto_start(reader: VideoReader, start: int, end: int, params: TrackParams,
                    file=str(reader.path),
                    hint="this tracker needs a face with six white markers; give their positions "
                         "with --init \"nose=x,y;chin=x,y;top=x,y;bottom=x,y;left=x,y;right=x,y\" "
-                        "if they are there")
+                        "if they are there; a video without markers can be tracked from face "
+                        "landmarks with --markerless")
 
 
 def _best_scale(frame: np.ndarray, xy: np.ndarray, params: TrackParams, snap: float
@@ -213,12 +215,13 @@ def _run(tracker: Tracker, reader: VideoReader, track: MarkerTrack, a: int, b: i
 
 
 def _summarise(report: TrackReport, track: MarkerTrack, a: int, b: int) -> None:
-    st = track.status[a:b]
+    """Counts of the review queue (core.tracking.review) and of the flags by reason."""
     report.flags_by_reason = count_reasons(track)
-    report.flagged_frames = int(flagged_frames(track)[a:b].sum())
-    report.flagged_points = int(sum(1 for (f, _m), r in track.flags.items() if r and _m >= 0))
-    report.missing_points = int((st == PointStatus.MISSING).sum())
-    report.interpolated_points = int((st == PointStatus.INTERPOLATED).sum())
+    q = queue_summary(track, a, b)
+    report.flagged_frames = q["review_frames"]        # frames in the review queue
+    report.flagged_points = q["flagged_points"]
+    report.missing_points = q["missing_points"]
+    report.interpolated_points = q["interpolated_points"]
 
 
 # ----- public API -------------------------------------------------------------------------------
@@ -334,7 +337,13 @@ def _start_state(reader: VideoReader, track: MarkerTrack, f: int, params: TrackP
         xy[i] = track.xy[ok[np.argmin(np.abs(ok - f))], i]
     frame = reader.frame(f)
     _, area, found = _best_scale(frame, xy, params, 3.0)
-    radius = _radius_from(area[found]) if found.any() else DetectParams().radius
+    if found.sum() < min(3, len(xy)):
+        raise BadInput(f"no face markers found near the tracked points on frame {f} "
+                       f"({int(found.sum())} of {len(xy)} points are on a marker-like blob)",
+                       file=str(reader.path), where=f"frame {f}",
+                       hint="if the video has no markers, re-track it with the markerless "
+                            "method; otherwise correct the points on this frame first")
+    radius = _radius_from(area[found])
     return xy, radius
 
 

@@ -2,7 +2,8 @@
 
 Reasons are short stable strings (the GUI and the CLI summary key on them):
 `missing`, `extra_detection`, `jump`, `geometry`, `low_contrast`, `distractor`, `occlusion`,
-`bilabial_open` (a frame-level flag, marker index -1).
+`bilabial_open` (a frame-level flag, marker index -1), `collapse` (two markers on one blob);
+markerless tracking adds `face_lost`, `damaged_frame` and `jitter`.
 """
 from __future__ import annotations
 
@@ -14,9 +15,11 @@ import numpy as np
 from core.model import Alignment, MarkerTrack, PointStatus
 
 from .identify import BOTTOM, CHIN, LEFT, NOSE, RIGHT, TOP
+from .review import review_frames
 
 REASONS: tuple[str, ...] = ("missing", "extra_detection", "jump", "geometry", "low_contrast",
-                            "distractor", "occlusion", "bilabial_open")
+                            "distractor", "occlusion", "bilabial_open", "collapse",
+                            "face_lost", "damaged_frame", "jitter")
 BILABIALS = frozenset({"p", "b", "m"})
 
 
@@ -110,12 +113,8 @@ def add_flags(track: MarkerTrack, flags: dict[tuple[int, int], list[str]]) -> No
 
 
 def flagged_frames(track: MarkerTrack) -> np.ndarray:
-    """(F,) True for frames with any flag (a point's or the whole frame's)."""
-    out = np.zeros(track.n_frames, bool)
-    for (f, _m), reasons in track.flags.items():
-        if reasons and 0 <= f < track.n_frames:
-            out[f] = True
-    return out
+    """(F,) True for frames in the review queue (one definition: `review.review_frames`)."""
+    return review_frames(track)
 
 
 def count_reasons(track: MarkerTrack) -> dict[str, int]:

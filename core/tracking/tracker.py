@@ -95,6 +95,12 @@ class Tracker:
         self._gmax = params.gate_max_frac * self.scale
         self._clean = False                           # last frame all AUTO: fast path allowed
         self._since_full = 0
+        # a marker's half-height blob is round (variance ratio ~1-1.3; up to ~1.8 when the
+        # window is only a few px); beyond this something bright (teeth, a highlight, another
+        # marker) has joined it and pulls the centroid
+        self._elong = 2.0 if self.win > 3 else 2.6
+        # the shift between the two centroid windows is noisier when they hold a dozen pixels
+        self._shift = params.qc.distractor_shift * max(1.0, 3.0 / self.win)
 
     # ------------------------------------------------------------------------------------------
     def gates(self) -> list[float]:
@@ -136,15 +142,17 @@ class Tracker:
         y0 = max(0, math.floor(min(py) - pad))
         x1 = min(w, math.ceil(max(px) + pad) + 1)
         y1 = min(h, math.ceil(max(py) + pad) + 1)
+        el: list[float] = []
         if frame.ndim == 2 and frame.flags.c_contiguous:    # luma: measure in place
-            xs, ys, hh, ok, sh, ar = measure_lists(frame, px, py, win, 4, 1.0, (x0, y0, x1, y1))
+            xs, ys, hh, ok, sh, ar = measure_lists(frame, px, py, win, 4, 1.0, (x0, y0, x1, y1),
+                                                   shape=el)
         else:
             gray = to_gray(frame[y0:y1, x0:x1])
             xs, ys, hh, ok, sh, ar = measure_lists(gray, [v - x0 for v in px],
-                                                   [v - y0 for v in py], win, 4, 1.0)
+                                                   [v - y0 for v in py], win, 4, 1.0, shape=el)
             xs = [v + x0 for v in xs]
             ys = [v + y0 for v in ys]
-        if not all(ok) or max(sh) > self.p.qc.distractor_shift:
+        if not all(ok) or max(sh) > self._shift or max(el) > self._elong:
             return None
         rc, ra = self.ref_contrast, self.ref_halfarea
         m = self.m
@@ -184,12 +192,13 @@ class Tracker:
         # sub-pixel centroids of the candidates (image coordinates)
         cands: list[list[float]] = []       # [x, y, contrast, shift, row, half-height area]
         if cand:
+            el: list[float] = []
             cx, cy, hh, ok, sh, ar = measure_lists(gray, [rows[j][0] for j in cand],
-                                                   [rows[j][1] for j in cand], win)
+                                                   [rows[j][1] for j in cand], win, shape=el)
             min_c = self.dp.min_contrast
-            for x, y, h, o, s_, a_, j in zip(cx, cy, hh, ok, sh, ar, cand):
+            for x, y, h, o, s_, a_, j, e in zip(cx, cy, hh, ok, sh, ar, cand, el):
                 if o and h >= min_c:
-                    cands.append([x + x0, y + y0, h, s_, j, a_])
+                    cands.append([x + x0, y + y0, h, s_, j, a_, e])
             if len(cands) > 1:
                 cands = _dedupe(cands, rows, max(r, 2.0))
         if fixed and cands:                  # a corrected point owns its blob
@@ -227,13 +236,23 @@ class Tracker:
                 continue
             px, py = pred[i]
             g2 = gate[i] * gate[i]
-            if any((c[0] - px) ** 2 + (c[1] - py) ** 2 <= g2 for c in spare):
+            if measured[i]:
+                # ambiguous only if another blob that could be this marker is about as close
+                # to the prediction as the one taken (a lip highlight well beyond it is not)
+                lim = 2.0 * dist[i] + 2.0 * r
+                g2 = min(g2, lim * lim)
+                if any((c[0] - px) ** 2 + (c[1] - py) ** 2 <= g2 and self._looks(i, c)
+                       for c in spare):
+                    reasons[i].append("extra_detection")
+            elif any((c[0] - px) ** 2 + (c[1] - py) ** 2 <= g2 for c in spare):
                 reasons[i].append("extra_detection")
             if match[i] >= 0:
                 c = cands[match[i]]
-                if c[3] > 2 * q.distractor_shift or (
-                        c[3] > q.distractor_shift and _box_near(rows, c[4], c[0] - x0, c[1] - y0,
-                                                                win + q.distractor_gap)):
+                if c[6] > self._elong and "distractor" not in reasons[i]:
+                    reasons[i].append("distractor")  # not round: something bright joins it
+                if c[3] > 2 * self._shift or (
+                        c[3] > self._shift and _box_near(rows, c[4], c[0] - x0, c[1] - y0,
+                                                         win + q.distractor_gap)):
                     reasons[i].append("distractor")  # teeth or a highlight pulls the centroid
         return xy, measured, bridged, contrast, area, dist, reasons
 
@@ -273,6 +292,7 @@ class Tracker:
         for i in geometry_problems(xy, self.ref_width, q):
             if have[i] and "geometry" not in reasons[i]:
                 reasons[i].append("geometry")
+        self._collapse(xy, have, measured, bridged, dist, pred, reasons, status)
         # status and confidence, then the filters and the reference statistics
         kf = self.kf
         ema = self.p.ema
@@ -329,6 +349,30 @@ class Tracker:
         return StepResult(np.array(xy), np.array(status, dtype=np.int8),
                           np.array(conf, dtype=np.float32), reasons)
 
+    def _collapse(self, xy, have, measured, bridged, dist, pred, reasons, status) -> None:
+        """Two markers on one blob are never both right: the one farther from its prediction
+        loses its position (missing, so the filter does not follow the other marker's blob),
+        and both are flagged `collapse`."""
+        lim = (1.5 * self.radius) ** 2
+        m = self.m
+        for i in range(m):
+            for j in range(i + 1, m):
+                if not (have[i] and have[j]):
+                    continue
+                if (xy[i][0] - xy[j][0]) ** 2 + (xy[i][1] - xy[j][1]) ** 2 >= lim:
+                    continue
+                if status[i] == _CORRECTED and status[j] == _CORRECTED:
+                    continue
+                di = math.hypot(xy[i][0] - pred[i][0], xy[i][1] - pred[i][1])
+                dj = math.hypot(xy[j][0] - pred[j][0], xy[j][1] - pred[j][1])
+                lose = j if (di <= dj or status[i] == _CORRECTED) and status[j] != _CORRECTED \
+                    else i
+                for k in (i, j):
+                    if "collapse" not in reasons[k]:
+                        reasons[k].append("collapse")
+                have[lose] = measured[lose] = bridged[lose] = False
+                xy[lose] = [_NAN, _NAN]
+
     def _rescue(self, gray, origin, lost, pred, gate, xy, measured, contrast, area, dist,
                 reasons) -> None:
         """Follow lost markers from their predictions by mean shift; keep what looks like them.
@@ -350,8 +394,10 @@ class Tracker:
             c = [x, y, float(hh[j]), float(sh[j]), -1, float(ar[j])]
             d = math.hypot(x - pred[i][0], y - pred[i][1])
             rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
-            if not (0.6 * rc <= c[2] <= 1.8 * rc and 0.65 * ra <= c[5] <= 1.5 * ra
-                    and d <= 0.5 * self._gmin):
+            # a bright neighbour in the surround (teeth below an upper-lip marker at low
+            # resolution) lowers the measured contrast: accept down to the QC's own limit
+            if not (self.p.qc.low_contrast * rc <= c[2] <= 1.8 * rc
+                    and 0.65 * ra <= c[5] <= 1.5 * ra and d <= 0.5 * self._gmin):
                 continue
             if any(measured[k] and (xy[k][0] - x) ** 2 + (xy[k][1] - y) ** 2 < lim
                    for k in range(self.m) if k != i):
@@ -359,7 +405,7 @@ class Tracker:
             xy[i] = [x, y]
             measured[i] = True
             contrast[i], area[i], dist[i] = c[2], c[5], d
-            if c[3] > self.p.qc.distractor_shift:
+            if c[3] > self._shift:
                 reasons[i].append("distractor")
 
     def _looks(self, i: int, c: list[float]) -> bool:

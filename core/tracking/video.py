@@ -32,6 +32,8 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from core.errors import BadInput  # noqa: E402
+from core.videofile import (DEFAULT_FPS, check_opened, check_video_path,  # noqa: E402
+                            container_fps, no_readable_frame)
 
 _SEEK_BACKOFF = (0, 12, 48, 200)
 _PREROLL = 16              # OpenCV seeks to the key frame at or before target - 16, decodes on
@@ -69,23 +71,14 @@ class VideoReader:
         self._keys: np.ndarray | None = None      # key frame (packet) indices, once scanned
         self._key_gap = 0                         # largest distance between key frames seen
         self._key_scanned = 0                     # packets the key frame scan looked at
-        if not self.path.exists():
-            raise BadInput("video file not found", file=str(self.path))
-        if self.path.is_dir():
-            raise BadInput("is a folder, not a video file", file=str(self.path))
-        if self.path.stat().st_size == 0:
-            raise BadInput("video file is empty (0 bytes)", file=str(self.path),
-                           hint="re-export or re-copy the recording")
+        check_video_path(self.path)
         self._cap = self._open()
-        if not self._cap.isOpened():
-            raise BadInput("cannot open as a video (unknown format, or a truncated file "
-                           "without its index)", file=str(self.path),
-                           hint="check the file plays; an mp4 cut short loses its index")
+        check_opened(self._cap, self.path)
         code = int(self._cap.get(cv2.CAP_PROP_FOURCC) or 0)
         self.fourcc = "".join(chr((code >> (8 * k)) & 0xFF) for k in range(4)).strip("\0 ")
-        fps = float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0)
-        self.fps = fps if np.isfinite(fps) and 1.0 <= fps <= 1000.0 else 25.0
-        self.fps_from_container = self.fps == fps
+        fps = container_fps(self._cap, fallback=None)
+        self.fps = fps if fps is not None else DEFAULT_FPS
+        self.fps_from_container = fps is not None
         claimed = int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         self.n_frames_claimed = max(claimed, 0)
         self.stopped_at: int | None = None
@@ -99,8 +92,7 @@ class VideoReader:
         first = self._goto_and_read(0)
         if first is None:
             self.release()
-            raise BadInput("video has no readable frame (zero-length or corrupt)",
-                           file=str(self.path))
+            raise no_readable_frame(self.path)
         h, w = first.shape[:2]
         self.size = (int(w), int(h))
         if luma:

@@ -18,7 +18,6 @@ Layout (version 1):
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +26,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import BadInput, ModelError
+from ..jsoncheck import JsonCheck
+from ..jsonvalues import plain as _plain
 from ..model import N_POINTS
 from .framework import ALGORITHMS, TreeParams
 
@@ -243,19 +244,6 @@ def _floats(a) -> list[float]:
     return [float(x) for x in np.asarray(a, dtype=np.float64).ravel()]
 
 
-def _plain(obj):
-    """JSON-safe copy with numpy scalars and arrays turned into Python ones."""
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
-
-
 def _tree_to_dict(t: Tree) -> dict:
     nodes = []
     for n in t.nodes:
@@ -275,42 +263,10 @@ def _tree_to_dict(t: Tree) -> dict:
 
 # ---- validation -------------------------------------------------------------------------------
 
-class _Check:
+class _Check(JsonCheck):
     """Field access that raises ModelError naming the file and the JSON path."""
 
-    def __init__(self, file: str | None):
-        self.file = file
-
-    def fail(self, where: str, msg: str, hint: str | None = None):
-        raise ModelError(msg, file=self.file, where=where, hint=hint)
-
-    def get(self, obj, key: str, where: str, kind, optional: bool = False):
-        if not isinstance(obj, dict):
-            self.fail(where, f"expected an object, got {type(obj).__name__}")
-        if key not in obj:
-            if optional:
-                return None
-            self.fail(where, f"missing field '{key}'")
-        return self.typed(obj[key], f"{where}.{key}" if where else key, kind)
-
-    def typed(self, v, where: str, kind):
-        ok = {
-            "int": isinstance(v, int) and not isinstance(v, bool),
-            "num": isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
-            "str": isinstance(v, str), "bool": isinstance(v, bool),
-            "list": isinstance(v, list), "dict": isinstance(v, dict),
-        }[kind]
-        if not ok:
-            self.fail(where, f"expected {kind}, got {json.dumps(v)[:40]}")
-        return v
-
-    def vector(self, obj, key: str, where: str, n: int) -> np.ndarray:
-        v = self.get(obj, key, where, "list")
-        if len(v) != n:
-            self.fail(f"{where}.{key}", f"expected {n} numbers, got {len(v)}")
-        for i, x in enumerate(v):
-            self.typed(x, f"{where}.{key}[{i}]", "num")
-        return np.array(v, dtype=np.float64)
+    error = ModelError
 
 
 def _model_from_dict(data, file: str | None) -> Model:

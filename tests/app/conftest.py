@@ -58,6 +58,8 @@ class FakePrompts:
         self.import_ok = True
         self.previews = []
         self.errors: list[tuple[str, str]] = []
+        self.confirm_answer = True
+        self.confirms: list[tuple[str, str]] = []
 
     def relink(self, parent, rec_id, kind, rel, root):
         self.asked.append(("relink", rec_id, kind, rel))
@@ -80,7 +82,8 @@ class FakePrompts:
         self.errors.append((title, text))
 
     def confirm(self, parent, title, text):
-        return True
+        self.confirms.append((title, text))
+        return self.confirm_answer
 
 
 @pytest.fixture

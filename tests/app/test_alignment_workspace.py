@@ -13,7 +13,7 @@ import pytest
 import soundfile as sf
 from PySide6.QtCore import QPointF, Qt
 
-from core import alignment_edit as ae
+from core.alignment import edit as ae
 from core.model import Recording
 from core.store import Project
 from core.textgrid_io import read_textgrid, write_alignment

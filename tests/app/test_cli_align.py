@@ -28,8 +28,13 @@ def test_align_one_file_writes_phones_and_words(tmp_path, capsys):
     assert run(["align", str(wav), "--text", text, "-o", str(out), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["words"] == 9 and summary["phones"] > 20
-    assert read_textgrid(out).tier_names == ["phones", "words"]
+    grid = read_textgrid(out)
+    assert grid.tier_names == ["phones", "words", "phone-confidence"]
     al = read_alignment(out)
+    conf = next(t for t in grid.tiers if t.name == "phone-confidence").entries
+    assert [(s, e) for s, e, _ in conf] == [(p.start, p.end) for p in al.phones]
+    assert all(0.0 <= float(c) <= 1.0 for _, _, c in conf)
+    assert summary["confidence"] == [float(c) for _, _, c in conf]
     assert al.phones[0].label == "sil" and al.phones[-1].label == "sil"
     assert [p[2] for p in summary["intervals"]] == al.labels()
     assert [w.label for w in al.words if w.label != "sil"][:3] == ["The", "blue", "whale"]
@@ -73,3 +78,43 @@ def test_align_project_stores_pending_alignments(tmp_path, capsys):
     with Project.open(path) as p:
         assert len(p.load_alignment(UID).phones) > 20 and p.load_alignment("bad") is None
     assert run(["align", "--project", str(path)]) == 2      # "bad" is still pending
+
+
+def _vtl_project(tmp_path, n=3):
+    folder = shared_path("corpus", "vtl-speaker-a")
+    utts = json.loads((folder / "corpus.json").read_text())["utterances"][:n]
+    path = tmp_path / "batch.vlab"
+    with Project.create(path) as p:
+        for u in utts:
+            p.add_recording(Recording(u["id"], audio=str(folder / f"{u['id']}.wav"),
+                                      transcript=u["text"], duration=u["duration_s"]))
+    return path, [u["id"] for u in utts]
+
+
+def test_batch_alignment_in_parallel_never_replaces_a_hand_edited_alignment(tmp_path, capsys):
+    from core.alignment.confidence import is_automatic
+    from core.alignment.edit import move_linked
+    path, ids = _vtl_project(tmp_path)
+    assert run(["align", "--project", str(path), "--jobs", "2", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert sorted(summary["aligned"]) == sorted(ids) and not summary["failed"]
+    with Project.open(path) as p:
+        assert all(is_automatic(p.load_alignment(r)) for r in ids)
+        al = p.load_alignment(ids[0])            # a person moves one boundary
+        b = al.phones[3].start
+        edited, _ = move_linked(al, "phones", b, b + 0.01)
+        p.save_alignment(ids[0], edited)
+        auto_before = p.load_alignment(ids[1])
+    assert run(["align", "--project", str(path), "--jobs", "2"]) == 0
+    err = capsys.readouterr().err
+    assert f"skipped: {ids[0]}: has an alignment imported or edited by hand" in err
+    assert "--replace" in err
+    with Project.open(path) as p:
+        assert p.load_alignment(ids[0]).phones == edited.phones      # kept
+        assert p.load_alignment(ids[1]).phones == auto_before.phones
+    assert run(["align", "--project", str(path), "--replace", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert sorted(summary["aligned"]) == sorted(ids) and not summary["skipped"]
+    with Project.open(path) as p:
+        assert is_automatic(p.load_alignment(ids[0]))                 # asked for: replaced
+    assert run(["align", "--project", str(path), "--jobs", "0"]) == 2

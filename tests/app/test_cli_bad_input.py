@@ -195,7 +195,7 @@ CASES = [
      ["experiment", "final", "{corpus}", "--out", "{tmp}/notes.txt", "--quiet"], 2,
      ["notes.txt: the output folder is a file"], [], ["notes.txt"]),
     ("demo-out-under-file", None, ["demo", "--out", "{tmp}/notes.txt/c", "--n", "1", "--quiet"],
-     2, ["cannot make the corpus folder: ", "notes.txt is a file"], [], ["notes.txt"]),
+     2, ["cannot make the output folder: ", "notes.txt is a file"], [], ["notes.txt"]),
     ("demo-run-out-under-file", None,
      ["demo-run", "--out", "{tmp}/notes.txt/r", "--headless", "--quiet"], 2,
      ["notes.txt is a file"], [], ["notes.txt"]),
@@ -333,7 +333,10 @@ def test_evaluate_warns_about_a_channel_without_measured_samples(env, capsys):
     corpus_nan_column(env)
     ids = env.tmp / "ids.txt"
     ids.write_text("demo_0001\n")
-    assert run(["evaluate", str(env.model), str(env.corpus), "--ids", str(ids), "--quiet"]) == 0
+    assert run(["evaluate", str(env.model), str(env.corpus), "--ids", str(ids), "--quiet"]) == 2
+    assert "--allow-overlap" in capsys.readouterr().err       # demo_0001 was training data
+    assert run(["evaluate", str(env.model), str(env.corpus), "--ids", str(ids), "--quiet",
+                "--allow-overlap"]) == 0
     err = capsys.readouterr().err
     assert ("warning: no measured samples, so no scores, for 1 utterance(s): demo_0001 (top_y)"
             in err)

@@ -85,10 +85,16 @@ def test_demo_run_headless_writes_the_report(tmp_path, capsys, monkeypatch):
         assert stages[name]["status"] == "ok" or stages[name]["note"]
     if stages["trees"]["status"] == "ok":
         models = stages["trees"]["data"]["models"]
-        assert set(models) == {"md-cart", "km-cart", "ss-cart"}
+        assert set(models) == {"best", "md-cart", "km-cart", "ss-cart", "dtr", "static"}
         assert all(m["mean_rmse"] is not None and m["mean_rmse"] > 0 for m in models.values())
+        assert models["dtr"]["x_dtr"] == 1.0 and models["dtr"]["baseline"]
+        assert models["static"]["baseline"] and not models["best"]["baseline"]
+        assert "(thesis)" in models["md-cart"]["label"]
     md = (out / "report.md").read_text()
     assert md.startswith("# VisemeLab demo run") and f"{db['trivisemes']} trivisemes" in md
+    if stages["trees"]["status"] == "ok":            # the baselines are in the table, marked
+        assert "DecisionTreeRegressor (baseline) *(baseline)*" in md and "× DTR" in md
+        assert "static viseme (baseline) *(baseline)*" in md
     assert str(out / "report.md") in text and (out / "demo.vlab").exists()
 
     # a second run reuses the corpus and the project, and reports the same database

@@ -147,6 +147,17 @@ def test_experiment_cli(corpus, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "best md-cart min_occupancy=" in text
     rows = [r for r in csv.reader((out / "sweep-occupancy.csv").open()) if not r[0].startswith("#")]
-    assert rows[0][0] == "algorithm" and len(rows) == 1 + 4
+    assert rows[0][0] == "algorithm"
+    rec = json.loads((out / "sweep-occupancy.json").read_text())
+    for alg in ("md-cart", "dtr"):
+        grid = rec["occupancy_grids"][alg]
+        assert {2, 8} <= set(grid)
+        assert len([r for r in rows[1:] if r[0] == alg]) == len(grid)
+        best = rec["best"][alg]["min_occupancy"]
+        if best in (min(grid), max(grid)):          # still at an edge: said so
+            assert "edge" in rec["best"][alg] and rec["edges"][alg]["edge"]
+        if len(grid) > 2:                            # widened because 2 or 8 was at an edge
+            assert set(rec["edges"][alg]["widened"]) == set(grid) - {2, 8}
+            assert "widened" in rec["best"][alg]["edge"]
     assert (out / "sweep-occupancy.png").exists()
     assert run(["experiment", "final", str(corpus), "--out", str(out), "--subsets", "0"]) == 2

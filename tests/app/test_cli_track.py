@@ -19,6 +19,7 @@ def _corpus_header(vtl_dir) -> list[str]:
 
 def test_track_writes_the_corpus_columns_then_status_and_conf(vtl_dir, tmp_path, capsys):
     out = tmp_path / "out" / "A_s1_0058.csv"
+    out.parent.mkdir()                                  # VisemeLab writes into existing folders
     rc = run(["track", str(vtl_dir / "A_s1_0058.mp4"), "-o", str(out), "--json"])
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)

@@ -95,7 +95,7 @@ def test_bad_input_in_a_job_is_shown_with_its_file(make_window, prompts, tmp_pat
 def test_a_bug_in_a_job_is_reported_as_a_bug(make_window, project_path, prompts, qtbot, capsys):
     w = make_window(project_path)
     with qtbot.waitSignal(w.ctx.runner.sigFinished, timeout=10000):
-        w.run_on_project("Counting", lambda p, job: 1 / 0)
+        w.ctx.run_replacing("Counting", lambda p, job: 1 / 0, on_failed=w._job_failed)
     text = prompts.errors[-1][1]
     assert "internal error (a bug" in text and "ZeroDivisionError" in text
     assert "ZeroDivisionError" in capsys.readouterr().err     # the trace, for a bug report

@@ -94,7 +94,7 @@ def test_keyboard_navigation_and_flagged_frames(tracking, qtbot):
     qtbot.mouseClick(ws.timeline, Qt.MouseButton.LeftButton, pos=QPoint(int(x), 5))
     assert s.frame == 9
     # the plot follows the selected marker, or shows the feature channels
-    assert ws.plot.plots[0].getAxis("left").labelText.startswith("left")
+    assert ws.plot.title.toPlainText().endswith("left")      # the marker, named once above x and y
     ws.plot_choice.setCurrentIndex(1)
     assert sum(len(c) for c in ws.plot.curves) == 7
     ws.plot_choice.setCurrentIndex(0)

@@ -9,7 +9,7 @@ from PySide6.QtCore import QPoint, Qt
 
 from core.errors import Cancelled
 from core.model import PointStatus
-from widgets.frame_cache import FrameCache
+from core.frame_cache import FrameCache
 from widgets.timeline import Timeline, frame_status
 from widgets.video_view import STATUS_COLOURS, VideoView
 

@@ -76,7 +76,9 @@ def models_ws(make_window, models_project, qtbot):
 def trained(models_ws, qtbot):
     """A KM-CART model (occupancy 3) trained from the workspace with Ctrl+T."""
     w, ws = models_ws
-    ws.train_panel.algorithm.setCurrentIndex(1)
+    box = ws.train_panel.algorithm
+    assert box.currentData() == "best"                   # the default is the suite's choice
+    box.setCurrentIndex(box.findData("km-cart"))
     ws.train_panel.occupancy.setValue(3)
     ws.train_panel.name.setText("km test")
     ws.fit.setFocus()
@@ -88,7 +90,8 @@ def trained(models_ws, qtbot):
 
 def _expected_split(project):
     db = project.load_viseme_db()
-    return db, *mj.split_ids(db.utterance_ids(), 0.1, 0)
+    from core.models.workflow import project_groups
+    return db, *mj.split_ids(db.utterance_ids(), 0.1, 0, project_groups(project))
 
 
 def test_build_database_shows_counts(models_ws):
@@ -111,9 +114,14 @@ def test_train_stores_model_and_undo_redo(trained):
     assert meta["split"]["train"] == train_ids and meta["split"]["test"] == test_ids
     assert len(test_ids) == 1 and set(train_ids).isdisjoint(test_ids)
     # the stored model is exactly what core trains on the training list with those settings
-    expect = train(db.subset(train_ids), "km-cart", TreeParams(min_occupancy=3))
+    from core.models import train_model
+    expect = train_model("km-cart", [project.utterance(i) for i in train_ids],
+                         TreeParams(min_occupancy=3), db=db.subset(train_ids),
+                         database_version=project.load_viseme_db_versioned()[1])
     text = project.load_model("km test")
     assert text == expect.to_json()
+    assert expect.training["channel_stats"]["top_y"]["p99"] >= \
+        expect.training["channel_stats"]["top_y"]["p01"]
     assert ws.models_table.names == ["km test"]
     assert ctx.undo_stack.count() == 1
     ctx.undo_stack.undo()
@@ -240,12 +248,13 @@ def test_tree_browser_leaves_and_members(trained, qtbot):
 def test_cancel_training_stores_nothing(models_ws, qtbot, monkeypatch):
     w, ws = models_ws
     ctx = w.ctx
-    real = mj.train
+    import core.models.workflow as wf
+    real = wf.train_model
 
-    def waits_for_cancel(db, algorithm, params, job):
+    def waits_for_cancel(algorithm, utts, params, db, job, database_version=None):
         assert job.cancel_event.wait(20), "the test never cancelled"
-        return real(db, algorithm, params, job=job)    # its first step raises Cancelled
-    monkeypatch.setattr(mj, "train", waits_for_cancel)
+        return real(algorithm, utts, params, db=db, job=job)   # its first step raises Cancelled
+    monkeypatch.setattr(wf, "train_model", waits_for_cancel)
 
     def start_then_cancel():
         ws.train_panel.train.click()
@@ -255,13 +264,13 @@ def test_cancel_training_stores_nothing(models_ws, qtbot, monkeypatch):
     assert ctx.project.models() == [] and ctx.undo_stack.count() == 0
     assert ws.models_table.names == [] and ws.train_panel.train.text() == "Train"
     # cancelled while scoring the held-out list (after the trees were trained): nothing either
-    monkeypatch.setattr(mj, "train", real)
-    real_eval = mj.evaluate
+    monkeypatch.setattr(wf, "train_model", real)
+    real_eval = wf.evaluate
 
     def cancelled_while_testing(model, utts, beta, label, job):
         job.cancel()
         return real_eval(model, utts, beta=beta, label=label, job=job)
-    monkeypatch.setattr(mj, "evaluate", cancelled_while_testing)
+    monkeypatch.setattr(wf, "evaluate", cancelled_while_testing)
     _finish(qtbot, ctx, ws.train, kind="cancelled")
     assert ctx.project.models() == [] and ctx.undo_stack.count() == 0
 
@@ -298,7 +307,16 @@ def test_training_while_another_tab_is_shown(models_ws, qtbot):
     w, ws = models_ws
     w.set_workspace("tracking")
     _finish(qtbot, w.ctx, ws.train)                    # e.g. from the Models menu
-    assert ws.models_table.names == ["md-cart 1"] and ws._stale   # drawn when shown
+    from core.models import BEST
+    assert ws.models_table.names == [f"{BEST} 1"] and ws._stale   # drawn when shown (best)
     w.set_workspace("models")
     assert not ws._stale and ws.fit_data is not None
-    assert ws.tree_browser.n_leaves() == ws.model.n_leaves[0]
+    if hasattr(ws.model, "trees"):
+        assert ws.tree_browser.n_leaves() == ws.model.n_leaves[0]
+    else:                                # a forest: which offsets and attributes matter
+        assert ws.importance.isVisible() and not ws.tree_browser.isVisible()
+        groups = dict(ws.importance.groups)
+        assert "+0 ms" in groups and "timing" in groups
+        assert abs(sum(groups.values()) - 1.0) < 1e-6 and ws.importance.features
+        assert ws.tree_box.title() == "What the model uses"
+        assert "where in the context" in ws.importance.label.text()

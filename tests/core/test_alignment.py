@@ -9,7 +9,7 @@ import soundfile as sf
 
 from core.alignment import (align_audio, align_samples, check_audio_covers_video, load_audio_16k,
                             missing_words, read_pronunciations, transcript_tokens)
-from core.alignment_score import boundary_errors, pair_phones
+from core.alignment.score import boundary_errors, pair_phones
 from core.errors import BadInput
 from core.model import Interval
 from core.textgrid_io import read_alignment
@@ -106,7 +106,7 @@ def test_audio_much_shorter_than_video():
 
 
 def test_align_project_skips_bad_recordings_and_keeps_the_project(tmp_path):
-    from core.alignment_project import align_project, pending_recordings
+    from core.alignment.project import align_project, pending_recordings
     from core.model import Recording
     from core.store import Project
     _wav(tmp_path / "short.wav", np.random.default_rng(1).standard_normal(4000) * 0.1)

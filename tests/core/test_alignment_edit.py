@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from core import alignment_edit as ae
+from core.alignment import edit as ae
 from core.errors import BadInput
 from core.model import Alignment, Interval
 

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import pytest
 
-from core import alignment_edit as ae
-from core.alignment_import import export_textgrid, import_textgrid
+from core.alignment import edit as ae
+from core.alignment.textgrids import export_textgrid, import_textgrid
 from core.errors import BadInput
 from core.model import Alignment, Interval, Tier
 from core.textgrid_io import read_textgrid, write_alignment

@@ -8,6 +8,7 @@ from core.baselines import RegressionTreeBaseline, StaticViseme
 from core.evaluation import evaluate, synthesise_any
 from core.model import (Alignment, FeatureTrack, Interval, Recording, Triviseme, Utterance,
                         VisemeDB)
+from core.evaluation import GRID_STEP
 
 
 def _utt(uid="u1"):
@@ -38,7 +39,7 @@ def test_static_viseme_means_per_phone_and_midpoint_rule():
 def test_static_viseme_is_flat_over_each_phone():
     sv = StaticViseme.fit([_utt()])
     phones = _utt().alignment.phones
-    g = np.arange(0.0, 1.0, 0.0024)
+    g = np.arange(0.0, 1.0, GRID_STEP)
     tr = synthesise_any(sv, phones, times=g)
     for p in phones:
         inside = (g >= p.start) & (g < p.end)

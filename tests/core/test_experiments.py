@@ -112,7 +112,10 @@ def test_results_do_not_depend_on_job_count(small_utts):
 def test_experiment_suite_writes_records_and_tables(small_utts, tmp_path):
     cfg = ExperimentConfig(test_fraction=0.1, n_subsets=3, seed=0, jobs=1,
                            occupancy_values=(2, 8), improvement_values=(0.0, 0.01),
-                           sizes=(1, 3), max_folds=2)
+                           sizes=(1, 3), max_folds=2, ensemble_occupancy=(2, 8),
+                           ensemble_folds=1, widen=0,
+                           family_params={"window": {"n_estimators": 3, "train_rate": 0.0},
+                                          "trivi-forest": {"n_estimators": 3}})
     outs = run_experiment("all", small_utts, tmp_path, cfg)
     kinds = [o.kind for o in outs]
     assert kinds == ["training-size", "sweep-occupancy", "sweep-improvement", "final"]
@@ -137,16 +140,24 @@ def test_experiment_suite_writes_records_and_tables(small_utts, tmp_path):
     rows = fin["rows"]
     thesis = [r for r in rows if r["protocol"] == "thesis"]
     assert {(r["algorithm"], r["setting"]) for r in thesis} == \
-        {(a, s) for a in ("md-cart", "km-cart", "ss-cart", "dtr") for s in ("default", "tuned")} \
-        | {("static", "default")}
-    assert {r["protocol"] for r in rows} == {"thesis", "normalised"}
+        {(a, s) for a in ("md-cart", "km-cart", "ss-cart", "window", "trivi-forest", "dtr")
+         for s in ("default", "tuned")} | {("static", "default")}
+    assert {r["protocol"] for r in rows} == {"thesis", "rest-pose"}
+    assert set(fin["protocols"]) == {"thesis", "rest-pose"}
+    assert fin["normalisation_reference"] == f"{len(split.train)} training utterances"
+    for alg in ("window", "trivi-forest"):          # the forests ran their own (small) sweep
+        assert [r["min_occupancy"] for r in rec["rows"] if r["algorithm"] == alg] == [2, 8]
+        assert all(r["n_eval"] == len(split.subsets[0]) for r in rec["rows"]
+                   if r["algorithm"] == alg)
     imp = json.loads((tmp_path / "sweep-improvement.json").read_text())
     for r in thesis:
         if r["setting"] == "tuned" and r["algorithm"] in imp["best"]:
             assert r["min_improvement"] == imp["best"][r["algorithm"]]["min_improvement"]
         assert r["n_train"] == len(split.train) and r["n_eval"] == 2
         assert 0 < r["rmse"] and r["rmse_offset"] <= r["rmse"] + 1e-12
-    assert "| MD-CART | default |" in (tmp_path / "final.md").read_text()
+    md = (tmp_path / "final.md").read_text()
+    assert "| MD-CART (thesis) | default |" in md and "## protocol: rest-pose" in md
+    assert "| DecisionTreeRegressor | default |" in md and "| static viseme | default |" in md
     # final alone reuses the sweeps recorded in the folder (same split and settings)
     again = run_experiment("final", small_utts, tmp_path, cfg)
     assert [o.kind for o in again] == ["final"]

@@ -1,7 +1,6 @@
 """Synthesis (METHOD §5): stretching, the overlapping blend, output grids."""
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -114,14 +113,3 @@ def test_bad_input():
         synthesise(pr, [Interval(0.5, 0.4, "a")])
 
 
-def test_synthesis_is_fast_enough():
-    pr = CentrePredictor()
-    rng = np.random.default_rng(0)
-    cuts = np.concatenate([[0.0], np.sort(rng.uniform(0, 3.0, 29)), [3.0]])
-    ph = [Interval(a, b, rng.choice(["p", "a", "t", "i"])) for a, b in zip(cuts[:-1], cuts[1:])]
-    synthesise(pr, ph, rate=1 / 0.0024)
-    t0 = time.perf_counter()
-    for _ in range(20):
-        synthesise(pr, ph, rate=1 / 0.0024)
-    per = (time.perf_counter() - t0) / 20
-    assert per < 0.006 * 2        # 500× real time for 3 s (generous margin on a busy machine)

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import math
 import re
-import time
 from pathlib import Path
 
 import numpy as np
@@ -46,13 +45,10 @@ def test_read_vtl_textgrid(vtl_dir):
     assert [w.label for w in al.words][:3] == ["sil", "the", "blue"]
 
 
-def test_vtl_corpus_reads_fast_and_clean(vtl_dir):
+def test_vtl_corpus_reads_clean(vtl_dir):
     files = sorted(vtl_dir.glob("*.TextGrid"))
     assert len(files) == 120
-    t = time.perf_counter()
     als = [read_alignment(f) for f in files]
-    per_file = (time.perf_counter() - t) / len(files)
-    assert per_file < 0.02, f"{per_file * 1000:.1f} ms per TextGrid"
     assert all(al.phones[0].label == "sil" for al in als)
     assert [p for f in files[:20] for p in validate_textgrid(f)] == []
 

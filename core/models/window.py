@@ -1,0 +1,228 @@
+"""The context-window frame model: all channels at any instant from the phones around it.
+
+Each instant t is described by the attributes of the phone active at t+o for o from -200 to
++200 ms (40 ms steps) and by its position in, and the duration of, its phone
+(core.models.context). One multi-output forest maps that to the channel values; it is trained
+on the measured frames. A phone the training data never held is predicted from its
+attributes (`unseen` says which).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import BadInput
+from ..jobs import Job
+from ..model import FeatureTrack, Interval, Utterance
+from .base import ModelBase, frame_values, inventory_key, training_record
+from .context import WINDOW_OFFSETS, window_features, window_names, window_width
+from .files import Fields
+from .forest import Forest
+from .params import EnsembleParams
+from ..synthesis import DEFAULT_BETA
+
+PREDICT_RATE = 200.0
+"""Highest rate (Hz) the forest is evaluated at; denser requests are interpolated linearly
+(the training frames are 25-100 Hz, so nothing finer exists to learn)."""
+
+
+def make_forest(params: EnsembleParams):
+    """The scikit-learn forest the params describe (one core)."""
+    from sklearn.ensemble import ExtraTreesRegressor, RandomForestRegressor
+    cls = ExtraTreesRegressor if params.forest == "extra" else RandomForestRegressor
+    return cls(n_estimators=int(params.n_estimators), min_samples_leaf=int(params.min_occupancy),
+               max_features=float(params.max_features), random_state=int(params.seed), n_jobs=1)
+
+
+def utterance_frames(u: Utterance, chans: Sequence[str], rate: float = 0.0
+                     ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(times, values (T, C)) of the measured frames inside the phones, NaN rows dropped; with
+    `rate` > 0, instants at that rate interpolated between measured frames (never over a gap)."""
+    if u.alignment is None or u.features is None or not u.alignment.phones:
+        return None
+    f = u.features
+    missing = [c for c in chans if c not in f.channels]
+    if missing:
+        raise BadInput(f"features lack channel(s) {missing}", file=u.recording.id)
+    ph = u.alignment.phones
+    idx = [f.channels.index(c) for c in chans]
+    keep = (f.times >= ph[0].start - 1e-9) & (f.times <= ph[-1].end + 1e-9)
+    t, v = f.times[keep], f.values[keep][:, idx]
+    if rate > 0 and len(t) > 1:
+        from ..evaluation import grid_times, interp_no_fill
+        g = grid_times(float(t[0]), float(t[-1]), 1.0 / rate)
+        t, v = g, interp_no_fill(FeatureTrack(tuple(chans), f.times, f.values[:, idx]), g)
+    ok = np.isfinite(v).all(axis=1)
+    if not ok.any():
+        return None
+    return t[ok], v[ok]
+
+
+def utterance_offsets(per_utt: list[np.ndarray], normalise: str) -> tuple[list[np.ndarray],
+                                                                             np.ndarray]:
+    """Per-utterance offsets to remove (their channel means) and the one to add back."""
+    C = per_utt[0].shape[1] if per_utt else 0
+    if normalise == "none":
+        return [np.zeros(C) for _ in per_utt], np.zeros(C)
+    means = [v.mean(axis=0) for v in per_utt]
+    return means, np.mean(means, axis=0)
+
+
+@dataclass
+class WindowModel(ModelBase):
+    """A trained context-window forest (algorithm "window")."""
+
+    forest: Forest | None = None
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (C,) added back
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (C,) gain centre
+    gain: np.ndarray = field(default_factory=lambda: np.zeros(0))     # (C,) articulation gain
+    offsets: tuple[float, ...] = WINDOW_OFFSETS
+    seen: tuple[str, ...] = ()               # phone labels in the training data
+
+    def unseen(self, phones: Sequence[Interval]) -> list[str]:
+        """Labels of phones the training data never held (predicted from their attributes)."""
+        seen = set(self.seen)
+        return sorted({p.label for p in phones if p.label not in seen})
+
+    def predict_times(self, phones: Sequence[Interval], times: np.ndarray) -> np.ndarray:
+        """(T, C) channel values at the instants."""
+        X = window_features(list(phones), times, self.offsets)
+        f = self.forest.predict(X)
+        return self.centre + self.gain * (f - self.centre) + self.offset[None, :]
+
+    def synthesise_track(self, phones: Sequence[Interval], rate: float = 25.0,
+                         beta: float = DEFAULT_BETA, times: np.ndarray | None = None) -> FeatureTrack:
+        """The track at `rate` Hz (or at `times`); β is unused (no blend: frames are direct)."""
+        from ..synthesis import _check_phones, _grid
+        phones = list(phones)
+        _check_phones(phones)
+        t = _grid(phones, rate) if times is None else np.asarray(times, dtype=np.float64).ravel()
+        if len(t) < 2:
+            return FeatureTrack(self.channels, t, self.predict_times(phones, t))
+        span = float(t[-1] - t[0])
+        if len(t) <= span * PREDICT_RATE + 2 or not (np.diff(t) >= 0).all():
+            return FeatureTrack(self.channels, t, self.predict_times(phones, t))
+        n = int(math.ceil(span * PREDICT_RATE)) + 1
+        coarse = np.linspace(t[0], t[-1], n)
+        v = self.predict_times(phones, coarse)
+        out = np.stack([np.interp(t, coarse, v[:, c]) for c in range(v.shape[1])], axis=1)
+        return FeatureTrack(self.channels, t, out)
+
+    def importance_groups(self) -> list[tuple[str, float]]:
+        """(offset or "timing", share of the forest's importance), in window order."""
+        return group_importances(self.forest, window_names(self.offsets).groups)
+
+    def importance_attributes(self, top: int = 12) -> list[tuple[str, float]]:
+        """The most important single features (offset + attribute), largest first."""
+        return top_importances(self.forest, window_names(self.offsets).names, top)
+
+    # ---- file ---------------------------------------------------------------------------
+
+    def to_file(self) -> tuple[dict, dict[str, np.ndarray]]:
+        h = self.header()
+        h.update(kind="window", offsets=list(self.offsets), seen=list(self.seen),
+                 inventory=inventory_key(), n_features=self.forest.n_features)
+        arrays = self.forest.arrays("forest.")
+        arrays["offset"] = np.asarray(self.offset, dtype=np.float64)
+        arrays["centre"] = np.asarray(self.centre, dtype=np.float64)
+        arrays["gain"] = np.asarray(self.gain, dtype=np.float64)
+        return h, arrays
+
+    @classmethod
+    def from_file(cls, header: dict, arrays: dict, file: str | None) -> "WindowModel":
+        h = Fields(header, file)
+        common = cls.read_common(h, EnsembleParams, "window")
+        offs = h.get("offsets", list)
+        if not offs or not all(isinstance(o, (int, float)) and not isinstance(o, bool)
+                               and abs(o) <= 5 for o in offs):
+            h.fail("offsets", "expected a list of time offsets in seconds")
+        if h.get("inventory", list) != inventory_key():
+            h.fail("inventory", "the model was made with another phone inventory")
+        n_feat = window_width(len(offs))
+        if h.get("n_features", int) != n_feat:
+            h.fail("n_features", f"expected {n_feat} features for {len(offs)} offsets")
+        C = len(common["channels"])
+        forest = Forest.from_arrays(arrays, "forest.", n_feat, C, file)
+        vec = {k: vector(arrays, k, C, h) for k in ("offset", "centre", "gain")}
+        return cls(**common, forest=forest, **vec,
+                   offsets=tuple(float(o) for o in offs), seen=h.strings("seen"))
+
+
+def vector(arrays: dict, key: str, n: int, h: Fields) -> np.ndarray:
+    """A checked (n,) finite float array of a model file."""
+    a = arrays.get(key)
+    if a is None or a.shape != (n,) or a.dtype.kind != "f" or not np.isfinite(a).all():
+        h.fail(key, f"missing or malformed {key} array (expected {n} numbers)")
+    return a.astype(np.float64)
+
+
+def fit_with_gain(params: EnsembleParams, Xs: list[np.ndarray], ys: list[np.ndarray],
+                  n_channels: int, job: Job, what: str):
+    """(fitted forest, centre, gain): the gain measured on held-out halves (core.models.gain)."""
+    from .gain import gains, held_out_predictions
+    X, y = np.vstack(Xs), np.vstack(ys)
+    centre, g = y.mean(axis=0), np.ones(y.shape[1])
+    if params.articulation != "none":
+        job.step(1, 3, f"{what}: measuring the articulation gain on held-out halves")
+        ho = held_out_predictions(lambda a, b: make_forest(params).fit(a, b), Xs, ys)
+        if ho is not None:
+            centre, g = gains(ho[0], ho[1], n_channels, params.articulation)
+    job.step(2, 3, f"{what}: fitting {params.n_estimators} trees on {len(X)} rows")
+    est = make_forest(params).fit(X, y)
+    return Forest.from_sklearn(est), centre, g
+
+
+def group_importances(forest: Forest, groups: Sequence[str]) -> list[tuple[str, float]]:
+    """Importances summed per group, groups in first-appearance order."""
+    imp = forest.importances if forest.importances is not None else np.zeros(len(groups))
+    total = float(imp.sum()) or 1.0
+    out: dict[str, float] = {}
+    for g, v in zip(groups, imp):
+        out[g] = out.get(g, 0.0) + float(v) / total
+    return list(out.items())
+
+
+def top_importances(forest: Forest, names: Sequence[str], top: int) -> list[tuple[str, float]]:
+    """The `top` most important single features (name, importance), largest first."""
+    imp = forest.importances if forest.importances is not None else np.zeros(len(names))
+    order = np.argsort(-imp, kind="stable")[:top]
+    return [(names[i], float(imp[i])) for i in order]
+
+
+def train_window(utterances: Sequence[Utterance], params: EnsembleParams,
+                 channels: Sequence[str] | None = None, job: Job | None = None,
+                 database_version=None) -> WindowModel:
+    """Fit the window forest on the measured frames of the utterances."""
+    params = params.validate()
+    job = job or Job()
+    utts = [u for u in utterances if u.alignment is not None and u.features is not None
+            and u.alignment.phones]
+    if not utts:
+        raise BadInput("no training utterance has both phones and features",
+                       hint="check the training list")
+    chans = tuple(channels) if channels else tuple(utts[0].features.channels)
+    Xs, ys, ids, seen = [], [], [], set()
+    for k, u in enumerate(utts):
+        job.step(0, 3, f"window: features of {u.recording.id}")
+        fr = utterance_frames(u, chans, params.train_rate)
+        if fr is None:
+            continue
+        t, v = fr
+        Xs.append(window_features(u.alignment.phones, t))
+        ys.append(v)
+        ids.append(u.recording.id)
+        seen.update(p.label for p in u.alignment.phones)
+    if not ys:
+        raise BadInput("the training utterances have no measured frames inside their phones")
+    remove, offset = utterance_offsets(ys, params.normalise)
+    ys = [v - r[None, :] for v, r in zip(ys, remove)]
+    forest, centre, gain = fit_with_gain(params, Xs, ys, len(chans), job, "window")
+    job.step(3, 3, f"window: {len(chans)}/{len(chans)} channels trained")
+    n_rows = sum(len(x) for x in Xs)
+    rec = training_record(ids, chans, "frames", frame_values(utts, chans), database_version,
+                          n_rows=int(n_rows))
+    return WindowModel("window", params, chans, rec, [], forest, offset, centre, gain,
+                       WINDOW_OFFSETS, tuple(sorted(seen)))
