@@ -175,6 +175,11 @@ class TaskResult:
 
 def run_task(data: ExperimentData, task: Task) -> list[TaskResult]:
     """Train on task.train, score on task.evaluate (and each pruned threshold, if any)."""
+    return label_results(task, _run_raw(data, task))
+
+
+def _run_raw(data: ExperimentData, task: Task) -> list[tuple[EvaluationResult, float, float]]:
+    """(scores, mean leaves, training seconds) of a task, one per threshold it scores."""
     t0 = time.perf_counter()
     pred = fit_predictor(data, task.algorithm, task.settings, list(task.train), task.seed,
                          dict(task.extra))
@@ -182,16 +187,62 @@ def run_task(data: ExperimentData, task: Task) -> list[TaskResult]:
     utts = [data.utterances[i] for i in task.evaluate]
     if not task.improvements or task.algorithm not in TREE_ALGORITHMS:
         res = evaluate(pred, utts, beta=data.beta, step=data.step, label=task.algorithm)
-        return [TaskResult(task, res, n_leaves(pred), dt)]
+        return [(res, n_leaves(pred), dt)]
     values = sorted(float(v) for v in task.improvements)
     results = evaluate_thresholds(pred, utts, values, data.beta, data.step, task.algorithm)
     view = ThresholdView(pred, values)
+    return [(res, view_leaves(view, k), dt / len(values)) for k, res in enumerate(results)]
+
+
+def label_results(task: Task, raw: Sequence[tuple[EvaluationResult, float, float]]
+                  ) -> list[TaskResult]:
+    """The TaskResults of a task from its raw scores (one per threshold of a tree sweep)."""
+    if not task.improvements or task.algorithm not in TREE_ALGORITHMS:
+        res, leaves, dt = raw[0]
+        return [TaskResult(task, res, leaves, dt)]
+    values = sorted(float(v) for v in task.improvements)
     out = []
-    for k, (imp, res) in enumerate(zip(values, results)):
+    for imp, (res, leaves, dt) in zip(values, raw):
         sub = replace(task, key=task.key + (imp,), improvements=(),
                       settings=replace(task.settings, min_improvement=imp))
-        out.append(TaskResult(sub, res, view_leaves(view, k), dt / len(values)))
+        out.append(TaskResult(sub, res, leaves, dt))
     return out
+
+
+def task_identity(task: Task) -> tuple:
+    """What a task's scores depend on (its data aside): not its key nor its tags. Families
+    other than the thesis's trees read only the occupancy of the settings."""
+    trees = task.algorithm in TREE_ALGORITHMS
+    settings = task.settings if trees else \
+        (None if task.algorithm == "static" else int(task.settings.min_occupancy))
+    imps = tuple(sorted(float(v) for v in task.improvements)) if trees else ()
+    return (task.algorithm, settings, tuple(task.train), tuple(task.evaluate), int(task.seed),
+            imps, tuple(task.extra))
+
+
+class TaskCache:
+    """Scores of the tasks a suite has run, by data set and `task_identity`: a task that
+    trains the same family with the same settings and seed on the same utterances and scores
+    the same ones (e.g. the final table's tuned row when tuning kept the default, or a task
+    run ahead in a shared batch) is answered from here instead of being trained again."""
+
+    def __init__(self) -> None:
+        self._raw: dict[tuple, list] = {}
+        self.hits = 0
+
+    @staticmethod
+    def _key(data: ExperimentData, task: Task) -> tuple:
+        return (id(data),) + task_identity(task)
+
+    def get(self, data: ExperimentData, task: Task) -> list[TaskResult] | None:
+        raw = self._raw.get(self._key(data, task))
+        return None if raw is None else label_results(task, raw)
+
+    def has(self, data: ExperimentData, task: Task) -> bool:
+        return self._key(data, task) in self._raw
+
+    def put(self, data: ExperimentData, task: Task, raw: list) -> None:
+        self._raw[self._key(data, task)] = raw
 
 
 class _Cached:
@@ -258,37 +309,68 @@ def task_cost(task: Task) -> float:
     return grow + 0.15 * len(task.evaluate) * max(1, len(task.improvements))
 
 
-def _run_chunk(data: ExperimentData, tasks: list[Task]) -> list[TaskResult]:
-    return [r for t in tasks for r in run_task(data, t)]
+def _run_chunk(datas: tuple, items: list[tuple[int, Task]]) -> list[list]:
+    return [_run_raw(datas[i], t) for i, t in items]
 
 
 def run_tasks(data: ExperimentData, tasks: Sequence[Task], jobs: int = 1,
-              job: Job | None = None, label: str = "", scheduler=None) -> list[TaskResult]:
+              job: Job | None = None, label: str = "", scheduler=None,
+              cache: TaskCache | None = None) -> list[TaskResult]:
     """Run tasks (in parallel with jobs > 1, or on a Dask cluster with `scheduler`) and return
-    their results sorted by task key: the same results whatever ran where."""
+    their results sorted by task key: the same results whatever ran where. Tasks that `cache`
+    already holds (or that repeat one another) are not run again."""
+    return run_batch([(data, t) for t in tasks], jobs, job, label, scheduler, cache)[0]
+
+
+def run_batch(pairs: Sequence[tuple[ExperimentData, Task]], jobs: int = 1,
+              job: Job | None = None, label: str = "", scheduler=None,
+              cache: TaskCache | None = None) -> tuple[list[TaskResult], TaskCache]:
+    """Run (data, task) pairs of several data sets in one parallel batch (no worker waits for
+    a slow task of another batch), through `cache`; (their results sorted by task key, the
+    cache, which holds them all afterwards)."""
     from ..parallel import run_tasks as run_parallel
     job = job or Job()
-    tasks = sorted(tasks, key=lambda t: t.key)
-    if scheduler is None and (jobs is None or jobs <= 1 or len(tasks) <= 1):
-        chunks = [[t] for t in tasks]
+    cache = cache if cache is not None else TaskCache()
+    datas: list[ExperimentData] = []
+    todo: dict[tuple, tuple[int, Task]] = {}
+    for d, t in pairs:
+        if cache.has(d, t):
+            cache.hits += 1
+            continue
+        i = next((k for k, x in enumerate(datas) if x is d), None)
+        if i is None:
+            datas.append(d)
+            i = len(datas) - 1
+        key = TaskCache._key(d, t)
+        if key in todo:
+            cache.hits += 1
+        else:
+            todo[key] = (i, t)
+    items = sorted(todo.values(), key=lambda it: (it[1].key, it[0]))
+    if scheduler is None and (jobs is None or jobs <= 1 or len(items) <= 1):
+        chunks = [[it] for it in items]
     else:
         # longest tasks first, packed greedily into chunks of about equal cost that are handed
         # out longest first, so every worker stays busy to the end; chunks keep the data
         # transfer per call low
-        order = sorted(tasks, key=lambda t: (-task_cost(t), t.key))
-        n_chunks = min(len(tasks), max(max(jobs, 2) * 24, 1))   # a few seconds each
+        order = sorted(items, key=lambda it: (-task_cost(it[1]), it[1].key, it[0]))
+        n_chunks = min(len(items), max(max(jobs, 2) * 24, 1))   # a few seconds each
         chunks = [[] for _ in range(n_chunks)]
         load = [0.0] * n_chunks
-        for t in order:
-            i = min(range(n_chunks), key=lambda c: (load[c], c))
-            chunks[i].append(t)
-            load[i] += task_cost(t)
+        for it in order:
+            c = min(range(n_chunks), key=lambda c: (load[c], c))
+            chunks[c].append(it)
+            load[c] += task_cost(it[1])
         chunks = [c for _, c in sorted(zip(load, chunks), key=lambda lc: -lc[0]) if c]
-    parts = run_parallel(_run_chunk, chunks, jobs=jobs or 1, scheduler=scheduler, job=job,
-                         shared=data, label=label, weight=len,
-                         describe=lambda c: ", ".join(sorted({t.algorithm for t in c})))
-    results = [r for part in parts for r in part]
-    return sorted(results, key=lambda r: r.task.key)
+    if chunks:
+        parts = run_parallel(_run_chunk, chunks, jobs=jobs or 1, scheduler=scheduler, job=job,
+                             shared=tuple(datas), label=label, weight=len,
+                             describe=lambda c: ", ".join(sorted({t.algorithm for _, t in c})))
+        for chunk, part in zip(chunks, parts):
+            for (i, t), raw in zip(chunk, part):
+                cache.put(datas[i], t, raw)
+    results = [r for d, t in pairs for r in cache.get(d, t)]
+    return sorted(results, key=lambda r: r.task.key), cache
 
 
 def merge(results: Sequence[TaskResult], label: str = "") -> EvaluationResult:

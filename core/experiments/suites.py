@@ -18,8 +18,8 @@ from .protocol import (ALGORITHMS, BASELINES, DEFAULT_EPS_REL, DEFAULT_IMPROVEME
                        DEFAULT_OCCUPANCY, ENSEMBLE_OCCUPANCY, IMPROVEMENT_VALUES, NEW_ALGORITHMS,
                        OCCUPANCY_VALUES, PROTOCOLS, TRAINING_SIZES, TREE_ALGORITHMS, Split,
                        make_split, repeat_groups, task_seed, training_groups, training_sizes)
-from .runner import (ExperimentData, Task, TaskResult, default_settings, merge, prepare,
-                     run_tasks, settings_dict)
+from .runner import (ExperimentData, Task, TaskCache, TaskResult, default_settings, merge,
+                     prepare, run_batch, run_tasks, settings_dict)
 from ..synthesis import DEFAULT_BETA
 
 Kind = Literal["training-size", "sweep-occupancy", "sweep-improvement", "sweep-eps", "final",
@@ -111,20 +111,29 @@ def _meta(kind: str, data: ExperimentData, split: Split, config: ExperimentConfi
 
 # ---------------------------------------------------------------------------------------------
 
-def training_size(data: ExperimentData, split: Split, config: ExperimentConfig,
-                  job: Job | None = None) -> ExperimentOutput:
-    """Fig. 7.1: train on 1, 2, 3, 6 and all subsets (default settings), score on the test set."""
+def _training_size_tasks(split: Split, config: ExperimentConfig) -> list[Task]:
+    """The curve's tasks. Its last point (every subset) is the final table's default run: the
+    same training list, settings, test list and seed, so a suite trains it once."""
     tasks = []
     for alg in config.algorithms:
         default = default_settings(alg, config.eps_rel)
         for size in training_sizes(split.n_subsets, config.sizes):
             for g, group in enumerate(training_groups(split.n_subsets, size)):
                 ids = tuple(sorted(i for k in group for i in split.subsets[k]))
+                seed = task_seed(config.seed, alg, "final") if size == split.n_subsets else \
+                    task_seed(config.seed, alg, size, g)
                 tasks.append(Task(("training-size", alg, size, g), alg, default, ids,
-                                  tuple(split.test), task_seed(config.seed, alg, size, g),
+                                  tuple(split.test), seed,
                                   (("subsets", size), ("group", g)),
                                   extra=config.extra(alg)))
-    res = run_tasks(data, tasks, config.jobs, job, "training-size", config.scheduler)
+    return tasks
+
+
+def training_size(data: ExperimentData, split: Split, config: ExperimentConfig,
+                  job: Job | None = None, cache: TaskCache | None = None) -> ExperimentOutput:
+    """Fig. 7.1: train on 1, 2, 3, 6 and all subsets (default settings), score on the test set."""
+    res = run_tasks(data, _training_size_tasks(split, config), config.jobs, job,
+                    "training-size", config.scheduler, cache)
     rows = []
     for alg in config.algorithms:
         for size in training_sizes(split.n_subsets, config.sizes):
@@ -161,8 +170,49 @@ def _widened(values: Sequence[int], best: int) -> list[int]:
     return []
 
 
+def _thresholds(config: ExperimentConfig) -> tuple[float, ...]:
+    """The thresholds every tree of the occupancy sweep is scored at (the default too)."""
+    return tuple(sorted({float(v) for v in config.improvement_values} | {DEFAULT_IMPROVEMENT}))
+
+
+def _sweep_tasks(alg: str, occs, split: Split, config: ExperimentConfig,
+                 imps: Sequence[float] | None = None, stage: str = "sweep-occupancy"
+                 ) -> list[Task]:
+    """One task per (occupancy, fold): trees grown at the lowest threshold, scored at each."""
+    if imps is None:
+        imps = _thresholds(config) if alg in TREE_ALGORITHMS else ()
+    imps = tuple(sorted(float(v) for v in imps))
+    out = []
+    for occ in occs:
+        st = TreeParams(int(occ), imps[0] if imps else DEFAULT_IMPROVEMENT, config.eps_rel)
+        for k in _alg_folds(alg, split, config):
+            out.append(Task((stage, alg, int(occ), k), alg, st,
+                            tuple(split.without(k)), tuple(split.subsets[k]),
+                            task_seed(config.seed, alg, "fold", k),
+                            (("fold", k),), improvements=imps,
+                            extra=config.extra(alg)))
+    return out
+
+
+def _edge_note(what: str, b: float, grid: Sequence[float], widened: Sequence[float],
+               lower: float) -> tuple[str | None, str]:
+    """(which edge of the grid `b` is at, or None; the sentence the report gives), where
+    `lower` is the smallest value the parameter can take."""
+    grid = sorted(grid)
+    at_edge = len(grid) >= 2 and b in (grid[0], grid[-1])
+    side = ("lowest" if b == grid[0] else "highest") if at_edge else None
+    head = f"grid widened with {', '.join(f'{v:g}' for v in widened)}; " if widened else ""
+    if not at_edge:
+        return None, head + f"best {what} {b:g} now lies inside the grid"
+    if side == "lowest" and b <= lower:
+        return side, head + (f"best {what} {b:g} is the lower bound of its range ({what} >= "
+                             f"{lower:g}), not a grid edge that can widen")
+    return side, head + (f"best {what} {b:g} is the {side} value tried (the widening limit "
+                         f"was reached)")
+
+
 def sweep_occupancy(data: ExperimentData, split: Split, config: ExperimentConfig,
-                    job: Job | None = None) -> ExperimentOutput:
+                    job: Job | None = None, cache: TaskCache | None = None) -> ExperimentOutput:
     """Fig. 7.2: leave-one-subset-out CV over min_occupancy (threshold at its default).
 
     Each tree is grown once per (occupancy, fold) at the lowest threshold of the improvement
@@ -174,24 +224,14 @@ def sweep_occupancy(data: ExperimentData, split: Split, config: ExperimentConfig
     (`edges`); occupancy 1 is the smallest there is, and is reported as such.
     """
     algs = [a for a in config.algorithms if a != "static"]
-    values = tuple(sorted({float(v) for v in config.improvement_values} | {DEFAULT_IMPROVEMENT}))
+    values = _thresholds(config)
     grids = {a: list(_occupancy_grid(a, config)) for a in algs}
 
     def tasks_for(alg: str, occs) -> list[Task]:
-        imps = values if alg in TREE_ALGORITHMS else ()
-        out = []
-        for occ in occs:
-            st = TreeParams(int(occ), imps[0] if imps else DEFAULT_IMPROVEMENT, config.eps_rel)
-            for k in _alg_folds(alg, split, config):
-                out.append(Task(("sweep-occupancy", alg, int(occ), k), alg, st,
-                                tuple(split.without(k)), tuple(split.subsets[k]),
-                                task_seed(config.seed, alg, "fold", k),
-                                (("fold", k),), improvements=imps,
-                                extra=config.extra(alg)))
-        return out
+        return _sweep_tasks(alg, occs, split, config)
 
     res = run_tasks(data, [t for a in algs for t in tasks_for(a, grids[a])], config.jobs, job,
-                    "sweep-occupancy", config.scheduler)
+                    "sweep-occupancy", config.scheduler, cache)
     widened: dict[str, list[int]] = {}
     for _round in range(max(0, int(config.widen))):
         best = _occupancy_best(res, algs, grids)
@@ -209,23 +249,16 @@ def sweep_occupancy(data: ExperimentData, split: Split, config: ExperimentConfig
             grids[alg] = sorted(set(grids[alg]) | set(new))
         res = sorted(res + run_tasks(data, [t for a, n in more.items() for t in tasks_for(a, n)],
                                      config.jobs, job, "sweep-occupancy (widened)",
-                                     config.scheduler), key=lambda r: r.task.key)
+                                     config.scheduler, cache), key=lambda r: r.task.key)
     edges: dict[str, dict] = {}
     best = _occupancy_best(res, algs, grids)
     for alg in algs:
         b = best[alg]["min_occupancy"]
-        at_edge = len(grids[alg]) >= 2 and b in (min(grids[alg]), max(grids[alg]))
-        if not at_edge and alg not in widened:
+        side, note = _edge_note("occupancy", b, grids[alg], widened.get(alg, []), 1)
+        if side is None and alg not in widened:
             continue
-        side = "lowest" if b == min(grids[alg]) else "highest"
-        note = (f"grid widened with {widened[alg]}; " if alg in widened else "") + \
-            (f"best occupancy {b} is the {side} value tried" if at_edge else
-             f"best occupancy {b} now lies inside the grid")
-        if at_edge and b == 1:
-            note += " (1 is the smallest possible, so the grid cannot widen there)"
-        elif at_edge:
-            note += " (the widening limit was reached)"
-        edges[alg] = {"value": b, "edge": side if at_edge else None, "note": note,
+        edges[alg] = {"value": b, "edge": side, "note": note,
+                      "lower_bound": side == "lowest" and b <= 1,
                       "widened": widened.get(alg, [])}
     grid = []
     for alg in algs:
@@ -267,10 +300,30 @@ def _occupancy_best(res: Sequence[TaskResult], algs, grids) -> dict:
     return best
 
 
-def sweep_improvement(occupancy: ExperimentOutput | dict, config: ExperimentConfig
+def _widened_thresholds(values: Sequence[float], best: float) -> list[float]:
+    """New thresholds beyond the edge the best one sits on ([] at 0, the lower bound)."""
+    vals = sorted(set(float(v) for v in values))
+    if len(vals) < 2:
+        return []
+    if best == vals[-1]:
+        return [best * 2, best * 4]
+    if best == vals[0] and best > 0:
+        return sorted({best / 4, best / 2} - set(vals))
+    return []
+
+
+def sweep_improvement(occupancy: ExperimentOutput | dict, config: ExperimentConfig,
+                      data: ExperimentData | None = None, split: Split | None = None,
+                      job: Job | None = None, cache: TaskCache | None = None
                       ) -> ExperimentOutput:
     """Fig. 7.3: CV over min_improvement at each tree's best occupancy, read off the grid the
-    occupancy sweep recorded (an ExperimentOutput or its JSON record)."""
+    occupancy sweep recorded (an ExperimentOutput or its JSON record).
+
+    Given the data and split, a tree whose best threshold lies at an edge of the values tried
+    gets more (2× and 4× the highest, or a half and a quarter of the lowest), up to
+    `config.widen` times, each a CV run at that occupancy (grown at the lowest new threshold,
+    scored at each); `meta["edges"]` and the family's `best` say so. A threshold of 0 is the
+    smallest there is: reported as the lower bound, never widened."""
     if isinstance(occupancy, ExperimentOutput):
         grid, tasks, meta, occ_best = (occupancy.grid, occupancy.grid_tasks, occupancy.meta,
                                        occupancy.best)
@@ -282,20 +335,60 @@ def sweep_improvement(occupancy: ExperimentOutput | dict, config: ExperimentConf
                                        occupancy["best"])
     algs = [a for a in config.algorithms if a in TREE_ALGORITHMS and a in occ_best]
     values = sorted(float(v) for v in config.improvement_values)
-    rows, task_rows, best = [], [], {}
+    mine: dict[str, list[dict]] = {}
+    mine_tasks: dict[str, list[dict]] = {}
+    occs = {a: int(occ_best[a]["min_occupancy"]) for a in algs}
     for alg in algs:
-        occ = int(occ_best[alg]["min_occupancy"])
-        mine = [r for r in grid if r["algorithm"] == alg and r["min_occupancy"] == occ
-                and float(r["min_improvement"]) in values]
-        mine.sort(key=lambda r: float(r["min_improvement"]))
-        rows += mine
-        task_rows += [r for r in tasks if r["algorithm"] == alg and r["min_occupancy"] == occ
-                      and float(r["min_improvement"]) in values]
-        b = min(mine, key=lambda r: (_key(r["rmse"]), -float(r["min_improvement"])))
-        best[alg] = {"min_occupancy": occ, "min_improvement": float(b["min_improvement"]),
+        occ = occs[alg]
+        mine[alg] = sorted((r for r in grid if r["algorithm"] == alg and
+                            r["min_occupancy"] == occ and float(r["min_improvement"]) in values),
+                           key=lambda r: float(r["min_improvement"]))
+        mine_tasks[alg] = [r for r in tasks if r["algorithm"] == alg and r["min_occupancy"] == occ
+                           and float(r["min_improvement"]) in values]
+
+    def pick(alg: str) -> dict:
+        return min(mine[alg], key=lambda r: (_key(r["rmse"]), -float(r["min_improvement"])))
+
+    tried = {a: [float(r["min_improvement"]) for r in mine[a]] for a in algs}
+    widened: dict[str, list[float]] = {}
+    for _round in range(max(0, int(config.widen)) if data is not None and split else 0):
+        more = {a: new for a in algs
+                if (new := _widened_thresholds(tried[a], float(pick(a)["min_improvement"])))}
+        if not more:
+            break
+        batch = [t for a, new in more.items()
+                 for t in _sweep_tasks(a, [occs[a]], split, config, new, "sweep-improvement")]
+        res = run_tasks(data, batch, config.jobs, job, "sweep-improvement (widened)",
+                        config.scheduler, cache)
+        for alg, new in more.items():
+            for imp in new:
+                part = [r for r in res if r.task.algorithm == alg and
+                        r.task.settings.min_improvement == imp]
+                mine[alg].append(_summary_row({"algorithm": alg,
+                                               **settings_dict(part[0].task.settings),
+                                               "folds": len(part)}, part))
+                mine_tasks[alg] += [r.row() for r in part]
+            mine[alg].sort(key=lambda r: float(r["min_improvement"]))
+            tried[alg] = sorted(tried[alg] + new)
+            widened.setdefault(alg, []).extend(new)
+    rows, task_rows, best, edges = [], [], {}, {}
+    for alg in algs:
+        rows += mine[alg]
+        task_rows += mine_tasks[alg]
+        b = pick(alg)
+        best[alg] = {"min_occupancy": occs[alg], "min_improvement": float(b["min_improvement"]),
                      "cv_rmse": b["rmse"]}
-    return ExperimentOutput("sweep-improvement", rows, task_rows,
-                            {**meta, "experiment": "sweep-improvement"}, best=best)
+        side, note = _edge_note("threshold", float(b["min_improvement"]), tried[alg],
+                                widened.get(alg, []), 0.0)
+        if side is not None or alg in widened:
+            edges[alg] = {"value": float(b["min_improvement"]), "edge": side, "note": note,
+                          "lower_bound": side == "lowest" and float(b["min_improvement"]) <= 0,
+                          "widened": widened.get(alg, [])}
+            best[alg]["edge"] = note
+    out = ExperimentOutput("sweep-improvement", rows, task_rows,
+                           {**meta, "experiment": "sweep-improvement"}, best=best)
+    out.meta["edges"] = edges
+    return out
 
 
 def sweep_eps(data: ExperimentData, split: Split, config: ExperimentConfig,
@@ -324,11 +417,10 @@ def sweep_eps(data: ExperimentData, split: Split, config: ExperimentConfig,
                             _meta("sweep-eps", data, split, config), best=best)
 
 
-def final(data: ExperimentData, split: Split, config: ExperimentConfig, tuned: dict[str, dict],
-          job: Job | None = None, normalised: ExperimentData | None = None) -> ExperimentOutput:
-    """Tables 7.1/7.2 for every family: default and tuned settings, trained on all non-test
-    utterances and scored on the test set, under the thesis protocol and (given `normalised`)
-    the rest-pose protocol."""
+def _final_tasks(data: ExperimentData, split: Split, config: ExperimentConfig,
+                 tuned: dict[str, dict], normalised: ExperimentData | None = None
+                 ) -> list[tuple[str, ExperimentData, Task]]:
+    """(protocol, data, task) of the final table: default and tuned settings per family."""
     tasks = []
     sets = [("thesis", data)] + ([("rest-pose", normalised)] if normalised is not None else [])
     for proto, d in sets:
@@ -348,10 +440,20 @@ def final(data: ExperimentData, split: Split, config: ExperimentConfig, tuned: d
                                              task_seed(config.seed, alg, "final"),
                                              (("protocol", proto), ("setting", name)),
                                              extra=config.extra(alg))))
-    results: list[TaskResult] = []
-    for proto, d in sets:
-        mine = [t for p, _, t in tasks if p == proto]
-        results += run_tasks(d, mine, config.jobs, job, f"final ({proto})", config.scheduler)
+    return tasks
+
+
+def final(data: ExperimentData, split: Split, config: ExperimentConfig, tuned: dict[str, dict],
+          job: Job | None = None, normalised: ExperimentData | None = None,
+          cache: TaskCache | None = None) -> ExperimentOutput:
+    """Tables 7.1/7.2 for every family: default and tuned settings, trained on all non-test
+    utterances and scored on the test set, under the thesis protocol and (given `normalised`)
+    the rest-pose protocol. Both protocols run in one batch; a tuned row whose settings are
+    the defaults is the default row's run (the same training, seed and scores)."""
+    tasks = _final_tasks(data, split, config, tuned, normalised)
+    sets = [("thesis", data)] + ([("rest-pose", normalised)] if normalised is not None else [])
+    results, _ = run_batch([(d, t) for _, d, t in tasks], config.jobs, job, "final",
+                           config.scheduler, cache)
     rows, task_rows, per_channel = [], [], {}
     for r in results:
         row = r.row()
@@ -460,8 +562,6 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
         outputs.append(o)
         return o
 
-    if kind in ("training-size", "all"):
-        emit(training_size(data, split, config, job))
     occ_out: ExperimentOutput | dict | None = None
     imp_best = None
     if kind in ("sweep-improvement", "sweep-eps", "final"):
@@ -482,11 +582,25 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
     _say(notify, f"plan: {' -> '.join(steps) or kind} on {len(split.train)} training / "
                  f"{len(split.test)} test utterances, {len(config.algorithms)} families; "
                  f"roughly {_duration(est)} with {config.jobs} job(s) (a rough estimate)")
+    cache = TaskCache()
+    norm = prepare(list(data.utterances.values()), normalise=True, beta=config.beta,
+                   reference_ids=split.train) if config.normalised and \
+        kind in ("final", "all") else None
+    first = _first_batch(steps, data, norm, split, config)
+    if len({s for s, _, _ in first}) > 1:
+        # the tasks known before any result (the curve, the sweeps' first grids, the final
+        # table's default rows) run as one batch, so no worker idles at the end of a stage;
+        # the stages then read their results from the cache
+        run_batch([(d, t) for _, d, t in first], config.jobs, job,
+                  "first batch (" + ", ".join(dict.fromkeys(s for s, _, _ in first)) + ")",
+                  config.scheduler, cache)
+    if kind in ("training-size", "all"):
+        emit(training_size(data, split, config, job, cache))
     if occ_out is None and kind != "training-size":
-        occ_out = emit(sweep_occupancy(data, split, config, job))
+        occ_out = emit(sweep_occupancy(data, split, config, job, cache))
     if kind in ("sweep-improvement", "all") or (kind in ("final", "sweep-eps") and
                                                  imp_best is None):
-        imp_best = emit(sweep_improvement(occ_out, config)).best
+        imp_best = emit(sweep_improvement(occ_out, config, data, split, job, cache)).best
     occ_best = occ_out.best if isinstance(occ_out, ExperimentOutput) else \
         (occ_out or {}).get("best", {})
     eps_best = None
@@ -509,11 +623,29 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
                 tuned[a] = {"min_occupancy": occ_best[a]["min_occupancy"]}
         for a, b in occ_best.items():
             if a in tuned and b.get("edge"):
-                tuned[a]["edge"] = b["edge"]
-        norm = prepare(list(data.utterances.values()), normalise=True, beta=config.beta,
-                       reference_ids=split.train) if config.normalised else None
-        emit(final(data, split, config, tuned, job, normalised=norm))
+                notes = [f"occupancy: {b['edge']}"] + \
+                    ([f"threshold: {tuned[a]['edge']}"] if tuned[a].get("edge") else [])
+                tuned[a]["edge"] = "; ".join(notes)
+            elif a in tuned and tuned[a].get("edge"):
+                tuned[a]["edge"] = f"threshold: {tuned[a]['edge']}"
+        emit(final(data, split, config, tuned, job, normalised=norm, cache=cache))
     return outputs
+
+
+def _first_batch(steps: Sequence[str], data: ExperimentData, norm: ExperimentData | None,
+                 split: Split, config: ExperimentConfig) -> list[tuple[str, ExperimentData, Task]]:
+    """(stage, data, task) of every task the planned steps run whatever the results: the
+    training-size curve, the occupancy sweep's first grids, the final table's default rows."""
+    out = []
+    if "training-size" in steps:
+        out += [("training-size", data, t) for t in _training_size_tasks(split, config)]
+    if "sweep-occupancy" in steps:
+        out += [("sweep-occupancy", data, t) for a in config.algorithms if a != "static"
+                for t in _sweep_tasks(a, _occupancy_grid(a, config), split, config)]
+    if "final" in steps:
+        out += [("final", d, t) for _, d, t in _final_tasks(data, split, config, {}, norm)
+                if dict(t.tags)["setting"] == "default"]
+    return out
 
 
 def _duration(seconds: float) -> str:

@@ -155,6 +155,12 @@ def test_experiment_suite_writes_records_and_tables(small_utts, tmp_path):
             assert r["min_improvement"] == imp["best"][r["algorithm"]]["min_improvement"]
         assert r["n_train"] == len(split.train) and r["n_eval"] == 2
         assert 0 < r["rmse"] and r["rmse_offset"] <= r["rmse"] + 1e-12
+    curve = json.loads((tmp_path / "training-size.json").read_text())
+    for r in thesis:                 # the curve's last point is the final table's default run
+        if r["setting"] == "default":
+            last = [c for c in curve["task_rows"] if c["algorithm"] == r["algorithm"] and
+                    c["subsets"] == 3]
+            assert last[0]["rmse"] == r["rmse"] and last[0]["seed"] == r["seed"]
     md = (tmp_path / "final.md").read_text()
     assert "| MD-CART (thesis) | default |" in md and "## protocol: rest-pose" in md
     assert "| DecisionTreeRegressor | default |" in md and "| static viseme | default |" in md
@@ -177,3 +183,115 @@ def test_eps_sweep_feeds_the_final_table(small_utts, tmp_path):
     assert [o.kind for o in fin] == ["final"]                  # every sweep reused
     tuned = [r for r in fin[0].rows if r["setting"] == "tuned"][0]
     assert tuned["eps_rel"] == best and tuned["min_occupancy"] == 3
+
+
+def test_a_task_repeated_under_another_key_runs_once(small_utts):
+    from dataclasses import replace
+    from core.experiments.runner import TaskCache, run_batch
+    data = prepare(small_utts)
+    split = make_split(data.ids, 0.1, 3, seed=0)
+    a = Task(("a",), "md-cart", Settings(3, 0.005), tuple(split.without(0)),
+             tuple(split.subsets[0]), 7, (("setting", "default"),))
+    b = replace(a, key=("b",), tags=(("setting", "tuned"),))     # same run, another row
+    c = replace(a, key=("c",), seed=8)                            # another seed: run again
+    d = replace(a, key=("d",), algorithm="dtr")
+    e = replace(d, key=("e",), settings=Settings(3, 0.02, 0.5))   # dtr reads occupancy only
+    cache = TaskCache()
+    res = run_tasks(data, [e, d, c, b, a], cache=cache)
+    assert cache.hits == 2
+    assert [r.task.key for r in res] == [("a",), ("b",), ("c",), ("d",), ("e",)]
+    assert res[1].task.tags == b.tags and res[4].task.settings == e.settings
+    alone = run_tasks(data, [a, d])
+    for x, y in ((res[0], alone[0]), (res[1], alone[0]), (res[3], alone[1]),
+                 (res[4], alone[1])):
+        np.testing.assert_array_equal(x.result.scores["rmse"], y.result.scores["rmse"])
+    # another data set (the rest-pose protocol's) is another run; a batch mixes both
+    norm = prepare(small_utts, normalise=True, reference_ids=split.train)
+    both, cache = run_batch([(data, a), (norm, b)], cache=cache)
+    assert cache.hits == 3 and len(both) == 2
+    assert not np.array_equal(both[0].result.scores["rmse"], both[1].result.scores["rmse"])
+
+
+def test_widened_values_lie_beyond_the_edge_and_never_below_the_range():
+    from core.experiments.suites import _widened, _widened_thresholds
+    assert _widened([1, 2, 4, 8], 8) == [16, 32]
+    assert _widened([1, 2, 4, 8], 4) == []                   # inside: nothing to widen
+    assert _widened([1, 2, 4, 8], 1) == []                   # 1 is the smallest occupancy
+    assert _widened([5, 8, 12], 5) == [1, 2]
+    assert _widened_thresholds([0.0, 0.005, 0.02], 0.02) == [0.04, 0.08]
+    assert _widened_thresholds([0.0, 0.005, 0.02], 0.0) == []  # 0 is the smallest threshold
+    assert _widened_thresholds([0.05, 0.1], 0.05) == [0.0125, 0.025]
+
+
+def _sweep_config(**kw) -> ExperimentConfig:
+    base = dict(test_fraction=0.1, n_subsets=3, seed=0, jobs=1, improvement_values=(0.005,),
+                max_folds=2, ensemble_folds=1, widen=2,
+                family_params={"window": {"n_estimators": 3}})
+    return ExperimentConfig(**{**base, **kw})
+
+
+@pytest.mark.filterwarnings("ignore:.*single leaf")
+def test_occupancy_one_is_reported_as_the_lower_bound_not_widened(small_utts):
+    from core.experiments.suites import sweep_occupancy
+    data = prepare(small_utts)
+    split = make_split(data.ids, 0.1, 3, 0)
+    cfg = _sweep_config(algorithms=("dtr", "window"), occupancy_values=(1, 400),
+                        ensemble_occupancy=(1, 300))
+    out = sweep_occupancy(data, split, cfg)
+    for alg in ("dtr", "window"):
+        assert out.best[alg]["min_occupancy"] == 1           # a leaf of 300+ underfits
+        edge = out.meta["edges"][alg]
+        assert edge["edge"] == "lowest" and edge["lower_bound"] and edge["widened"] == []
+        assert "lower bound of its range" in edge["note"] and "not a grid edge" in edge["note"]
+        assert out.best[alg]["edge"] == edge["note"]
+    assert out.meta["occupancy_grids"] == {"dtr": [1, 400], "window": [1, 300]}
+
+
+@pytest.mark.filterwarnings("ignore:.*single leaf")
+def test_occupancy_grid_widens_at_its_edge_a_bounded_number_of_times(small_utts):
+    from core.experiments.suites import sweep_occupancy
+    data = prepare(small_utts)
+    split = make_split(data.ids, 0.1, 3, 0)
+    for widen in (1, 2):
+        cfg = _sweep_config(algorithms=("dtr", "window"), occupancy_values=(300, 600),
+                            ensemble_occupancy=(300, 600), widen=widen)
+        out = sweep_occupancy(data, split, cfg)
+        for alg in ("dtr", "window"):
+            grid = out.meta["occupancy_grids"][alg]
+            edge = out.meta["edges"][alg]
+            assert len(edge["widened"]) == 2 * widen            # two values per widening
+            assert grid == sorted({300, 600} | set(edge["widened"]))
+            assert edge["widened"] == [75, 150, 18, 37][:2 * widen]   # a half, a quarter
+            assert [r["min_occupancy"] for r in out.rows if r["algorithm"] == alg] == grid
+            best = out.best[alg]["min_occupancy"]
+            rmse = {r["min_occupancy"]: r["rmse"] for r in out.rows if r["algorithm"] == alg}
+            assert rmse[best] == min(rmse.values()) and best < 300  # widening found better
+            assert edge["note"].startswith("grid widened with ")
+            assert ("widening limit" in edge["note"]) == (best == min(grid))
+            # CV on training folds only: each fold scores its held-out training subset
+            folds = 2 if alg == "dtr" else 1
+            assert all(r["n_eval"] == sum(len(s) for s in split.subsets[:folds])
+                       for r in out.rows if r["algorithm"] == alg)
+
+
+@pytest.mark.filterwarnings("ignore:.*single leaf")
+def test_threshold_grid_widens_and_the_final_table_says_so(small_utts, tmp_path):
+    cfg = _sweep_config(algorithms=("md-cart", "dtr", "static"), occupancy_values=(1, 400),
+                        improvement_values=(0.05, 0.1), sizes=(3,), normalised=False)
+    outs = run_experiment("all", small_utts, tmp_path, cfg)
+    imp = next(o for o in outs if o.kind == "sweep-improvement")
+    edge = imp.meta["edges"]["md-cart"]
+    assert edge["widened"][:2] == [0.0125, 0.025]            # below the lowest value tried
+    tried = [r["min_improvement"] for r in imp.rows if r["algorithm"] == "md-cart"]
+    assert tried == sorted({0.05, 0.1} | set(edge["widened"]))
+    best = imp.best["md-cart"]["min_improvement"]
+    assert best in edge["widened"]
+    rmse = {r["min_improvement"]: r["rmse"] for r in imp.rows if r["algorithm"] == "md-cart"}
+    assert rmse[best] == min(rmse.values())
+    fin = next(o for o in outs if o.kind == "final")
+    tuned = [r for r in fin.rows if r["algorithm"] == "md-cart" and r["setting"] == "tuned"]
+    assert tuned[0]["min_improvement"] == best                 # the widened value is used
+    md = (tmp_path / "final.md").read_text()
+    assert "## tuned values at the edge of their grid" in md
+    assert "threshold: grid widened with 0.0125, 0.025" in md
+    assert "DecisionTreeRegressor: occupancy: best occupancy 1 is the lower bound" in md
