@@ -392,29 +392,65 @@ def sweep_improvement(occupancy: ExperimentOutput | dict, config: ExperimentConf
 
 
 def sweep_eps(data: ExperimentData, split: Split, config: ExperimentConfig,
-              tuned: dict[str, dict], job: Job | None = None) -> ExperimentOutput:
-    """Leave-one-subset-out CV over SS-CART's ε_rel at its tuned occupancy and threshold."""
+              tuned: dict[str, dict], job: Job | None = None,
+              cache: TaskCache | None = None) -> ExperimentOutput:
+    """Leave-one-subset-out CV over SS-CART's ε_rel at its tuned occupancy and threshold.
+
+    When the best ε_rel lies at an edge of the values tried, more are tried beyond it (2× and
+    4× the highest, a half and a quarter of the lowest), up to `config.widen` times; 0 is the
+    lower bound of the range and is reported as such (`meta["edges"]`, `best`)."""
     t = tuned.get("ss-cart", {})
     occ = int(t.get("min_occupancy", DEFAULT_OCCUPANCY))
     imp = float(t.get("min_improvement", DEFAULT_IMPROVEMENT))
-    tasks = []
-    for eps in config.eps_values:
-        for k in _folds(split, config):
-            tasks.append(Task(("sweep-eps", float(eps), k), "ss-cart",
-                              TreeParams(occ, imp, float(eps)),
-                              tuple(split.without(k)), tuple(split.subsets[k]),
-                              task_seed(config.seed, "ss-cart", "fold", k), (("fold", k),)))
-    res = run_tasks(data, tasks, config.jobs, job, "sweep-eps", config.scheduler)
-    rows = []
-    for eps in config.eps_values:
-        part = [r for r in res if r.task.settings.eps_rel == float(eps)]
-        rows.append(_summary_row({"algorithm": "ss-cart", **settings_dict(part[0].task.settings),
-                                  "folds": len(part)}, part))
-    b = min(rows, key=lambda r: (_key(r["rmse"]), r["eps_rel"]))
+
+    def tasks_for(values) -> list[Task]:
+        return [Task(("sweep-eps", float(eps), k), "ss-cart", TreeParams(occ, imp, float(eps)),
+                     tuple(split.without(k)), tuple(split.subsets[k]),
+                     task_seed(config.seed, "ss-cart", "fold", k), (("fold", k),))
+                for eps in values for k in _folds(split, config)]
+
+    tried = sorted({float(v) for v in config.eps_values})
+    res = run_tasks(data, tasks_for(tried), config.jobs, job, "sweep-eps", config.scheduler,
+                    cache)
+
+    def table() -> list[dict]:
+        rows = []
+        for eps in tried:
+            part = [r for r in res if r.task.settings.eps_rel == eps]
+            rows.append(_summary_row({"algorithm": "ss-cart",
+                                      **settings_dict(part[0].task.settings),
+                                      "folds": len(part)}, part))
+        return rows
+
+    def pick(rows: list[dict]) -> dict:
+        return min(rows, key=lambda r: (_key(r["rmse"]), r["eps_rel"]))
+
+    rows = table()
+    widened: list[float] = []
+    for _round in range(max(0, int(config.widen))):
+        new = _widened_thresholds(tried, float(pick(rows)["eps_rel"]))
+        if not new:
+            break
+        res = sorted(res + run_tasks(data, tasks_for(new), config.jobs, job,
+                                     "sweep-eps (widened)", config.scheduler, cache),
+                     key=lambda r: r.task.key)
+        tried = sorted(tried + new)
+        widened += new
+        rows = table()
+    b = pick(rows)
     best = {"ss-cart": {"min_occupancy": occ, "min_improvement": imp,
                         "eps_rel": float(b["eps_rel"]), "cv_rmse": b["rmse"]}}
-    return ExperimentOutput("sweep-eps", rows, [r.row() for r in res],
-                            _meta("sweep-eps", data, split, config), best=best)
+    side, note = _edge_note("eps_rel", float(b["eps_rel"]), tried, widened, 0.0)
+    edges = {}
+    if side is not None or widened:
+        edges["ss-cart"] = {"value": float(b["eps_rel"]), "edge": side, "note": note,
+                            "lower_bound": side == "lowest" and float(b["eps_rel"]) <= 0,
+                            "widened": widened}
+        best["ss-cart"]["edge"] = note
+    out = ExperimentOutput("sweep-eps", rows, [r.row() for r in res],
+                           _meta("sweep-eps", data, split, config), best=best)
+    out.meta["edges"] = edges
+    return out
 
 
 def _final_tasks(data: ExperimentData, split: Split, config: ExperimentConfig,
@@ -603,17 +639,20 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
         imp_best = emit(sweep_improvement(occ_out, config, data, split, job, cache)).best
     occ_best = occ_out.best if isinstance(occ_out, ExperimentOutput) else \
         (occ_out or {}).get("best", {})
-    eps_best = None
+    eps_best, eps_note = None, None
     if kind == "final" and "ss-cart" in (imp_best or {}):
         saved = read_sidecar(out_dir, "sweep-eps")
         if _matching(saved, split, config) and \
                 saved.get("config", {}).get("eps_values") == list(config.eps_values) and \
                 _same_settings(saved.get("best", {}).get("ss-cart"), imp_best["ss-cart"]):
             eps_best = saved["best"]["ss-cart"]["eps_rel"]
+            eps_note = saved["best"]["ss-cart"].get("edge")
     if kind == "sweep-eps" or (kind == "all" and config.sweep_eps):
         if "ss-cart" not in (imp_best or {}):
             raise BadInput("sweep-eps needs SS-CART among the algorithms")
-        eps_best = emit(sweep_eps(data, split, config, imp_best, job)).best["ss-cart"]["eps_rel"]
+        eps_out = emit(sweep_eps(data, split, config, imp_best, job, cache))
+        eps_best = eps_out.best["ss-cart"]["eps_rel"]
+        eps_note = eps_out.best["ss-cart"].get("edge")
     if kind in ("final", "all"):
         tuned = {a: dict(v) for a, v in imp_best.items()}
         if eps_best is not None:
@@ -628,6 +667,10 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
                 tuned[a]["edge"] = "; ".join(notes)
             elif a in tuned and tuned[a].get("edge"):
                 tuned[a]["edge"] = f"threshold: {tuned[a]['edge']}"
+        if eps_note and "ss-cart" in tuned:
+            tuned["ss-cart"]["edge"] = "; ".join(
+                ([tuned["ss-cart"]["edge"]] if tuned["ss-cart"].get("edge") else []) +
+                [f"eps_rel: {eps_note}"])
         emit(final(data, split, config, tuned, job, normalised=norm, cache=cache))
     return outputs
 

@@ -177,12 +177,17 @@ def test_eps_sweep_feeds_the_final_table(small_utts, tmp_path):
     outs = run_experiment("sweep-eps", small_utts, tmp_path, cfg)
     assert [o.kind for o in outs] == ["sweep-occupancy", "sweep-improvement", "sweep-eps"]
     rows = outs[-1].rows
-    assert [r["eps_rel"] for r in rows] == [0.01, 1.0] and rows[0]["rmse"] != rows[1]["rmse"]
+    edge = outs[-1].meta["edges"]["ss-cart"]           # 1.0 was best: more were tried above
+    assert edge["widened"][:2] == [2.0, 4.0] and len(edge["widened"]) <= 2 * cfg.widen
+    assert [r["eps_rel"] for r in rows] == sorted([0.01, 1.0] + edge["widened"])
+    assert rows[0]["rmse"] != rows[1]["rmse"]
     best = min(rows, key=lambda r: r["rmse"])["eps_rel"]
+    assert outs[-1].best["ss-cart"]["eps_rel"] == best and best > 1.0
     fin = run_experiment("final", small_utts, tmp_path, cfg)
     assert [o.kind for o in fin] == ["final"]                  # every sweep reused
     tuned = [r for r in fin[0].rows if r["setting"] == "tuned"][0]
     assert tuned["eps_rel"] == best and tuned["min_occupancy"] == 3
+    assert "eps_rel: grid widened with 2, 4" in (tmp_path / "final.md").read_text()
 
 
 def test_a_task_repeated_under_another_key_runs_once(small_utts):
