@@ -47,7 +47,8 @@ def test_unreachable_scheduler_is_bad_input(monkeypatch):
 
 
 def test_experiment_on_a_local_cluster_equals_a_local_run(tmp_path):
-    """A small suite on a Dask LocalCluster gives byte-identical scores to the local run."""
+    """A small suite (every stage, both protocols in one first batch) on a Dask LocalCluster
+    gives byte-identical scores to the local run."""
     distributed = pytest.importorskip("distributed")
     from tests.core.synth_corpus import write_synthetic_utterance
     from core.experiments import ExperimentConfig, run_experiment
@@ -59,18 +60,21 @@ def test_experiment_on_a_local_cluster_equals_a_local_run(tmp_path):
     utts = load_utterances(corpus)
     cfg = dict(test_fraction=0.2, n_subsets=3, seed=0, algorithms=("md-cart", "dtr"),
                occupancy_values=(2, 4), improvement_values=(0.005,), max_folds=1, widen=0,
-               sizes=(3,), normalised=False)
-    local = run_experiment("training-size", utts, tmp_path / "a", ExperimentConfig(**cfg))
+               sizes=(3,), normalised=True)
+    local = run_experiment("all", utts, tmp_path / "a", ExperimentConfig(**cfg))
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        remote = run_experiment("training-size", utts, tmp_path / "b",
+        remote = run_experiment("all", utts, tmp_path / "b",
                                 ExperimentConfig(**cfg, scheduler=client))
-    assert len(local[0].task_rows) == len(remote[0].task_rows) > 0
-    for a, b in zip(local[0].task_rows, remote[0].task_rows):
-        a, b = dict(a), dict(b)
-        a.pop("train_s"), b.pop("train_s")
-        assert repr(a) == repr(b)                    # the same floats, bit for bit
+    assert [o.kind for o in local] == [o.kind for o in remote]
+    assert {r["protocol"] for r in remote[-1].rows} == {"thesis", "rest-pose"}
+    for lo, re in zip(local, remote):
+        assert len(lo.task_rows or lo.rows) == len(re.task_rows or re.rows) > 0
+        for a, b in zip(lo.task_rows or lo.rows, re.task_rows or re.rows):
+            a, b = dict(a), dict(b)
+            a.pop("train_s"), b.pop("train_s")
+            assert repr(a) == repr(b)                # the same floats, bit for bit
     strip = [ln for ln in (tmp_path / "a" / "training-size.csv").read_text().splitlines()]
     other = [ln for ln in (tmp_path / "b" / "training-size.csv").read_text().splitlines()]
     assert len(strip) == len(other)
