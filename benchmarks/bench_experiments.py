@@ -133,10 +133,36 @@ def start_child(repo: Path, corpus: Path, jobs: int, keep: Path | None):
     return subprocess.Popen(cmd, env=env, cwd=str(repo)), res
 
 
-def finish_child(proc, res: Path) -> dict:
+def finish_child(proc, res: Path, save: Path | None = None, name: str = "") -> dict:
     if proc.wait() != 0:
         raise SystemExit(f"a benchmark run failed (exit {proc.returncode})")
+    if save is not None:
+        save.mkdir(parents=True, exist_ok=True)
+        shutil.copy(res, save / f"{name}.json")
     return json.loads(res.read_text())
+
+
+def compare(b: dict, t: dict) -> None:
+    """Baseline `b` against this checkout's run `t`: wall, CPU, figures."""
+    cpu_b, cpu_t = b["cpu_main"] + b["cpu_workers"], t["cpu_main"] + t["cpu_workers"]
+    print(f"\nwall: {b['wall']:.1f} s -> {t['wall']:.1f} s ({t['wall'] / b['wall']:.2f}×); "
+          f"normalised by each run's yardstick: "
+          f"{(t['wall'] / t['dtr']) / (b['wall'] / b['dtr']):.2f}×")
+    print(f"CPU: {cpu_b:.1f} s -> {cpu_t:.1f} s ({cpu_t / cpu_b:.2f}×)")
+    diff = same_figures(b["figures"], t["figures"])
+    print("figures: " + ("identical in every stage" if not diff else
+                         f"differ in {', '.join(diff)}"))
+    for kind in diff:
+        for part in ("rows", "grid", "best"):
+            x, y = b["figures"].get(kind, {}).get(part), t["figures"].get(kind, {}).get(part)
+            if x == y:
+                continue
+            if part == "best":
+                print(f"  {kind} best: {x}\n    -> {y}")
+                continue
+            n = sum(1 for p, q in zip(x or [], y or []) if p != q)
+            print(f"  {kind} {part}: {n} of {len(x or [])} rows differ"
+                  f"{'' if len(x or []) == len(y or []) else f', {len(x or [])} -> {len(y or [])} rows'}")
 
 
 def report(name: str, r: dict) -> None:
@@ -174,12 +200,21 @@ def main(argv=None) -> int:
     ap.add_argument("--concurrent", action="store_true",
                     help="start both runs at once (each then sees the same machine load; on 2 "
                          "cores each gets about half of them)")
+    ap.add_argument("--save", type=Path, help="keep each run's result record (JSON) here")
+    ap.add_argument("--compare", nargs=2, type=Path, metavar=("BASELINE.json", "THIS.json"),
+                    help="only compare two saved result records")
     ap.add_argument("--child", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--repo", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child is not None:
         sys.path.insert(0, str(args.repo or REPO))
         child(args.corpus, args.jobs, args.out, args.child)
+        return 0
+    if args.compare:
+        b, t = (json.loads(p.read_text()) for p in args.compare)
+        report(f"baseline {args.compare[0]}", b)
+        report(f"this {args.compare[1]}", t)
+        compare(b, t)
         return 0
     sys.path.insert(0, str(REPO))
     corpus = corpus_dir(args.corpus, args.demo)
@@ -191,19 +226,14 @@ def main(argv=None) -> int:
     for name, repo, keep in plan:
         started[name] = start_child(repo, corpus, args.jobs, keep)
         if not args.concurrent:
-            runs[name] = finish_child(*started[name])
+            runs[name] = finish_child(*started[name], args.save, name)
             report(f"{name} {repo}", runs[name])
     if args.concurrent:
         for name, repo, _ in plan:
-            runs[name] = finish_child(*started[name])
+            runs[name] = finish_child(*started[name], args.save, name)
             report(f"{name} {repo} (run concurrently)", runs[name])
     if "baseline" in runs and "this" in runs:
-        b, t = runs["baseline"], runs["this"]
-        print(f"\nwall: {b['wall']:.1f} s -> {t['wall']:.1f} s ({t['wall'] / b['wall']:.2f}×); "
-              f"normalised by each run's yardstick: {(t['wall'] / t['dtr']) / (b['wall'] / b['dtr']):.2f}×")
-        diff = same_figures(b["figures"], t["figures"])
-        print("figures: " + ("identical in every stage" if not diff else
-                             f"DIFFER in {', '.join(diff)}"))
+        compare(runs["baseline"], runs["this"])
     if "this" in runs:
         w = runs["this"]["wall"]
         print(f"target ≤ {TARGET_S:.0f} s: {'ok' if w <= TARGET_S else 'SLOW'} ({w:.1f} s)")
