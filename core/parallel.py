@@ -120,7 +120,9 @@ def _run_dask(fn, tasks, scheduler, shared, has_shared, out, units, job, label, 
     from distributed import as_completed
     client, own = _client(scheduler)
     try:
-        ref = client.scatter(shared, broadcast=True) if has_shared else None
+        # hash=False: a fresh key per call, so releasing the last call's copy of the same data
+        # cannot race with this one (lost dependencies)
+        ref = client.scatter(shared, broadcast=True, hash=False) if has_shared else None
         futures = [client.submit(_indexed, fn, ref, has_shared, (i, t), pure=False)
                    for i, t in enumerate(tasks)]
         done = 0.0

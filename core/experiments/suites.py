@@ -625,10 +625,19 @@ def run_experiment(kind: str, utterances: Sequence[Utterance], out_dir: str | Pa
     first = _first_batch(steps, data, norm, split, config)
     if len({s for s, _, _ in first}) > 1:
         # the tasks known before any result (the curve, the sweeps' first grids, the final
-        # table's default rows) run as one batch, so no worker idles at the end of a stage;
-        # the stages then read their results from the cache
-        run_batch([(d, t) for _, d, t in first], config.jobs, job,
-                  "first batch (" + ", ".join(dict.fromkeys(s for s, _, _ in first)) + ")",
+        # table's default rows) run in two large batches, so no worker idles at the end of a
+        # stage, and the stages then read their results from the cache: first the sweeps, then
+        # the rest with the tuned final rows of the families whose choice is already settled
+        # (the forests' long fits would otherwise run alone at the very end)
+        sweeps = [(d, t) for s, d, t in first if s == "sweep-occupancy"]
+        rest = [(d, t) for s, d, t in first if s != "sweep-occupancy"]
+        if sweeps:
+            run_batch(sweeps, config.jobs, job, "first batch (sweep-occupancy)",
+                      config.scheduler, cache)
+            if "final" in steps:
+                rest += _settled_finals(cache, data, norm, split, config)
+        run_batch(rest, config.jobs, job, "first batch (" + ", ".join(
+            dict.fromkeys(s for s, _, _ in first if s != "sweep-occupancy")) + ")",
                   config.scheduler, cache)
     if kind in ("training-size", "all"):
         emit(training_size(data, split, config, job, cache))
@@ -688,6 +697,30 @@ def _first_batch(steps: Sequence[str], data: ExperimentData, norm: ExperimentDat
     if "final" in steps:
         out += [("final", d, t) for _, d, t in _final_tasks(data, split, config, {}, norm)
                 if dict(t.tags)["setting"] == "default"]
+    return out
+
+
+def _settled_finals(cache: TaskCache, data: ExperimentData, norm: ExperimentData | None,
+                    split: Split, config: ExperimentConfig) -> list[tuple[ExperimentData, Task]]:
+    """The final table's tuned rows of the families that take only their occupancy from the
+    sweep (forests, DTR) and whose best occupancy is already settled (not at an edge the
+    sweep will widen), from the sweep's results in `cache`: the same tasks `final` makes."""
+    out = []
+    for alg in config.algorithms:
+        if alg not in NEW_ALGORITHMS + ("dtr",):
+            continue
+        grid = list(_occupancy_grid(alg, config))
+        res = [r for t in _sweep_tasks(alg, grid, split, config)
+               for r in (cache.get(data, t) or [])]
+        if not res:
+            continue
+        b = _occupancy_best(res, [alg], {alg: grid})[alg]["min_occupancy"]
+        if config.widen > 0 and len(grid) >= 2 and b in (min(grid), max(grid)) and \
+                _widened(grid, b):
+            continue                         # the sweep widens its grid first
+        out += [(d, t) for _, d, t in _final_tasks(data, split, config,
+                                                   {alg: {"min_occupancy": b}}, norm)
+                if t.algorithm == alg and dict(t.tags)["setting"] == "tuned"]
     return out
 
 
