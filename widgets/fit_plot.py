@@ -13,6 +13,7 @@ from PySide6.QtGui import QColor
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
 from core.plots import FitPlotData
+from widgets.palette import MUTED, message_label
 
 MEASURED = "#e8eaed"
 SYNTH = "#4da3ff"
@@ -22,7 +23,6 @@ CURSOR = "#3ddc97"
 """The time cursor: its own colour, apart from the measured (light grey) and synthesised curves."""
 BOUNDARY = "#3f9c5f"
 PHONE_TEXT = "#7fd39a"
-MUTED = "#8a8f98"
 
 
 class FitPlot(QWidget):
@@ -41,10 +41,7 @@ class FitPlot(QWidget):
         self.readout = QLabel(" ")
         self.readout.setTextFormat(Qt.TextFormat.RichText)
         self.readout.setStyleSheet(f"color: {MUTED}; padding: 2px 6px;")
-        self.message = QLabel("")
-        self.message.setAlignment(Qt.AlignmentFlag.AlignCenter)
-        self.message.setStyleSheet(f"color: {MUTED}; font-size: 11pt;")
-        self.message.setWordWrap(True)
+        self.message = message_label()
         lay = QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.setSpacing(0)

@@ -11,9 +11,9 @@ from typing import Sequence
 
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QLabel, QScrollArea, QVBoxLayout, QWidget
+from widgets.palette import MUTED
 
 BAR = "#8ab4f8"
-MUTED = "#8a8f98"
 
 
 def _bars(rows: Sequence[tuple[str, float]], width: int = 24) -> str:

@@ -12,6 +12,7 @@ from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QColor, QFont, QKeySequence
 from PySide6.QtWidgets import (QAbstractItemView, QHeaderView, QTableWidget, QTableWidgetItem,
                                QWidget)
+from widgets.palette import MUTED
 
 VALUE_ROLE = Qt.ItemDataRole.UserRole + 1
 METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
@@ -21,7 +22,6 @@ METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("r", "r", "Pearson correlation"),
     ("uai", "UAI", "under-articulation index: sd synthesised / sd measured (1 = full)"),
 )
-MUTED = "#8a8f98"
 
 
 def fmt(v) -> str:

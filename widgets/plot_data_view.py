@@ -14,8 +14,8 @@ from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
 from core.plots import PlotData
+from widgets.palette import MUTED, TEXT, message_label
 
-MUTED = "#8a8f98"
 LIGHT = (232, 234, 237)
 STYLES = {"solid": Qt.PenStyle.SolidLine, "dashed": Qt.PenStyle.DashLine,
           "dotted": Qt.PenStyle.DotLine}
@@ -51,7 +51,7 @@ class PlotDataView(QWidget):
         super().__init__(parent)
         self.data: PlotData | None = None
         self.title = QLabel(" ")
-        self.title.setStyleSheet("color: #c8ccd4; font-weight: bold; padding: 2px 6px;")
+        self.title.setStyleSheet(f"color: {TEXT}; font-weight: bold; padding: 2px 6px;")
         self.title.setTextFormat(Qt.TextFormat.RichText)
         self.plot = pg.PlotWidget()
         self.plot.setFocusPolicy(Qt.FocusPolicy.NoFocus)
@@ -64,10 +64,7 @@ class PlotDataView(QWidget):
             pi.getAxis(axis).enableAutoSIPrefix(False)
         self.legend = pi.addLegend(offset=(-8, 6), labelTextSize="8pt",
                                    brush=pg.mkBrush(22, 24, 29, 210))
-        self.message = QLabel("")
-        self.message.setAlignment(Qt.AlignmentFlag.AlignCenter)
-        self.message.setStyleSheet(f"color: {MUTED}; font-size: 11pt;")
-        self.message.setWordWrap(True)
+        self.message = message_label()
         lay = QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.setSpacing(0)

@@ -12,11 +12,12 @@ from PySide6.QtWidgets import QVBoxLayout, QWidget
 
 from .timeline import frame_span
 from .video_view import STATUS_COLOURS, marker_colour
+from .palette import BACKGROUND, TEXT
 
 MIN_LABEL_HEIGHT = 60
 """Pixels a plot needs to show its vertical axis label ("x (px)") without touching the next."""
 
-pg.setConfigOptions(antialias=True, background="#16181d", foreground="#c8ccd4")
+pg.setConfigOptions(antialias=True, background=BACKGROUND, foreground=TEXT)
 
 
 class TrajectoryPlot(QWidget):
@@ -68,7 +69,7 @@ class TrajectoryPlot(QWidget):
         for p in self.plots:
             p.vb.sigRangeChangedManually.connect(self._zoomed_by_user)
             p.vb.sigResized.connect(self._view_resized)
-        self.title = pg.TextItem("", anchor=(0, 0), color="#c8ccd4")
+        self.title = pg.TextItem("", anchor=(0, 0), color=TEXT)
         self.title.setParentItem(self.plots[0].vb)     # the marker's name, once for both plots
         self.title.setPos(4, 0)
 

@@ -15,13 +15,13 @@ from PySide6.QtGui import QColor, QPainter, QPainterPath, QPen, QStandardItem, Q
 from PySide6.QtWidgets import (QAbstractItemView, QHBoxLayout, QHeaderView, QLabel, QLineEdit,
                                QSplitter, QStyle, QStyledItemDelegate, QTableWidget,
                                QTableWidgetItem, QTreeView, QVBoxLayout, QWidget)
+from widgets.palette import MUTED
 
 NODE_ROLE = Qt.ItemDataRole.UserRole + 1     # node id (int) on column 0
 MEAN_ROLE = Qt.ItemDataRole.UserRole + 2     # the node's mean trajectory (list of floats)
 LEAF_ROLE = Qt.ItemDataRole.UserRole + 3     # True on column 0 of a leaf
 LEAF_COLOUR = "#ff6b6b"
 SPLIT_COLOUR = "#8ab4f8"
-MUTED = "#8a8f98"
 
 
 @dataclass

@@ -22,10 +22,10 @@ from widgets.actions import make_action
 from widgets.phone_error_table import PhoneErrorTable
 from widgets.plot_data_view import PlotDataView
 from widgets.stale_banner import StaleBanner
+from widgets.palette import MUTED
 
 SHORTCUTS = [("Ctrl+Return", "analyse with the pickers' settings"),
              ("Enter / double-click on a phone row", "open that phone's ensemble")]
-MUTED = "#8a8f98"
 
 
 class AnalysisWorkspace(QWidget):

@@ -13,8 +13,8 @@ from PySide6.QtWidgets import (QAbstractItemView, QCheckBox, QComboBox, QDoubleS
 
 from app.workspaces.analysis_jobs import AnalysisRequest
 from core.phonetics import ATTRIBUTES
+from widgets.palette import MUTED
 
-MUTED = "#8a8f98"
 
 
 class PickerPanel(QGroupBox):

@@ -22,6 +22,7 @@ from widgets.actions import make_action
 from widgets.importance_view import ImportanceView
 from widgets.stale_banner import StaleBanner
 from widgets.tree_browser import MemberRow, TreeBrowser
+from widgets.palette import MUTED
 
 SHORTCUTS = [
     ("↑ / ↓", "previous / next utterance (fit view)"), ("← / →", "previous / next channel"),
@@ -31,7 +32,6 @@ SHORTCUTS = [
     ("F2 / Del", "rename / delete the selected model (undoable)"),
     ("click a red viseme", "show its leaf in the tree"), ("Enter on a member", "open it in Tracking"),
 ]
-MUTED = "#8a8f98"
 
 
 class ModelsWorkspace(QWidget, ModelsActions):

@@ -19,6 +19,7 @@ from core.trees import TreeParams
 from widgets.actions import make_action
 from widgets.fit_plot import FitPlot
 from widgets.metrics_table import MetricsTable, ModelRow, ModelTable, fmt
+from widgets.palette import MUTED
 
 def algorithm_items() -> list[tuple[str, str, str]]:
     """(name, label, tooltip) of every family the Train panel offers, `best` first."""
@@ -30,7 +31,6 @@ def algorithm_items() -> list[tuple[str, str, str]]:
 
 
 ALGORITHMS = tuple(algorithm_items())
-MUTED = "#8a8f98"
 STYLE = """
 QGroupBox { border: 1px solid #30343c; border-radius: 4px; margin-top: 16px; padding: 6px 6px 6px 6px; }
 QGroupBox::title { subcontrol-origin: margin; left: 8px; padding: 0 4px; color: #c8ccd4;

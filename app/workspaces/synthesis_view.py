@@ -11,10 +11,10 @@ from PySide6.QtGui import QImage, QPixmap
 from PySide6.QtWidgets import QLabel, QSizePolicy, QVBoxLayout, QWidget
 
 from widgets.time_axis import TimePlot
+from widgets.palette import MUTED
 
 COLOURS = {"measured": "#e8e8e8", 0: "#ff9f43", 1: "#4cc9f0"}
 """Curve colours: the measured track, then the first and second model."""
-MUTED = "#8a8f98"
 
 
 class ImagePanel(QWidget):

@@ -10,13 +10,12 @@ import cv2
 import numpy as np
 
 from ..errors import BadInput
-from ..fileio import atomic_path
 from ..jobs import Job
 from ..model import SILENCE, FeatureTrack, Interval, MarkerTrack
-from .mp4 import Mp4Writer, fps_fraction
+from .mp4 import fps_fraction
 from .rig import RestGeometry, markers_from_channels, sample_channels
 from .face import FacePainter
-from .video import PROGRESS_EVERY, frame_times, load_audio_source
+from .video import encode_frames, frame_times, load_audio_source
 
 TITLE_H, STRIP_H = 30, 64
 WINDOW_S = 1.2                       # the phone strip shows t ± this many seconds
@@ -164,27 +163,19 @@ def render_side_by_side(out_path: str | Path, *, phones: Sequence[Interval],
     streams = [p.source.frames(times) if isinstance(p.source, FacePanel) else None for p in panels]
     canvas = np.zeros((TITLE_H + h + STRIP_H, width, 3), np.uint8)
     canvas[:TITLE_H] = header
-    out_path = Path(out_path)
+
+    def frames():
+        for t in times:
+            for i, p in enumerate(panels):
+                img = next(streams[i]) if streams[i] is not None else p.source.frame(t)
+                canvas[TITLE_H:TITLE_H + h, i * w:(i + 1) * w] = img
+            canvas[TITLE_H + h:] = phone_strip(phones, float(t), width)
+            yield canvas
+
     try:
-        with atomic_path(out_path) as tmp:
-            writer = Mp4Writer(tmp, (width, canvas.shape[0]), fps, samples)
-            try:
-                for k, t in enumerate(times):
-                    for i, p in enumerate(panels):
-                        img = next(streams[i]) if streams[i] is not None else p.source.frame(t)
-                        canvas[TITLE_H:TITLE_H + h, i * w:(i + 1) * w] = img
-                    canvas[TITLE_H + h:] = phone_strip(phones, float(t), width)
-                    writer.write(canvas)
-                    if job is not None and k % PROGRESS_EVERY == 0:
-                        job.step(k, len(times), "rendering side by side")
-                writer.close()
-            except BaseException:
-                writer.abort()
-                raise
+        return encode_frames(out_path, (width, canvas.shape[0]), fps, samples, frames(), len(times),
+                             job=job, label="rendering side by side")
     finally:
         for p in panels:
             if isinstance(p.source, VideoPanel):
                 p.source.close()
-    if job is not None:
-        job.step(len(times), len(times), "rendered")
-    return out_path

@@ -100,22 +100,33 @@ def write_face_video(face: ChannelFace, end: float, out_path: str | Path, *, fps
     samples = load_audio_source(audio)
     times = frame_times(_duration(end, samples), fps)
     size = (face.painter.w, face.painter.h)
+
+    def frames():
+        for img in face.frames(times):
+            if title:
+                _title(img, title)
+            yield img
+
+    return encode_frames(out_path, size, fps, samples, frames(), len(times), job=job)
+
+
+def encode_frames(out_path: str | Path, size: tuple[int, int], fps: float, samples, frames,
+                  n_frames: int, *, job: Job | None = None, label: str = "rendering") -> Path:
+    """Encode an iterable of BGR frames (and the audio `samples`) to an MP4 at `out_path`, atomically."""
     out_path = Path(out_path)
     with atomic_path(out_path) as tmp:
         writer = Mp4Writer(tmp, size, fps, samples)
         try:
-            for k, img in enumerate(face.frames(times)):
-                if title:
-                    _title(img, title)
+            for k, img in enumerate(frames):
                 writer.write(img)
                 if job is not None and k % PROGRESS_EVERY == 0:
-                    job.step(k, len(times), "rendering")
+                    job.step(k, n_frames, label)
             writer.close()
         except BaseException:
             writer.abort()
             raise
     if job is not None:
-        job.step(len(times), len(times), "rendered")
+        job.step(n_frames, n_frames, "rendered")
     return out_path
 
 
