@@ -184,7 +184,8 @@ class RaterWindow(QMainWindow):
             QTimer.singleShot(300, self._autostart)
 
     def _autostart(self) -> None:
-        if not self.finished and self.left.plays == 0 and self.right.plays == 0:
+        if (self.isVisible() and not self.finished and self.left.plays == 0
+                and self.right.plays == 0):          # not after the window was closed
             self.play_sequence()
 
     def _update_choice(self) -> None:

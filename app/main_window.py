@@ -198,6 +198,8 @@ class MainWindow(QMainWindow):
                                            ["Ctrl+B"])
         self.act_relink = self._menu_action(f, "Re&link missing media…", self.relink_media)
         f.addSeparator()
+        self.act_rate = self._menu_action(f, "&Rate an A/B test…", self.rate_abtest)
+        f.addSeparator()
         self.act_close = self._menu_action(f, "&Close project", self.ctx.close_project)
         self._menu_action(f, "&Quit", self.close, ["Ctrl+Q"])
         e = mb.addMenu("&Edit")
@@ -309,6 +311,31 @@ class MainWindow(QMainWindow):
             self.ctx.status("a job is running: cancel it before opening another project")
             return False
         return self._guard(self.ctx.open_project, path)
+
+    def rate_abtest(self):
+        """Open the rater window on an A/B test folder for a rater (as `abtest run`)."""
+        from core.abtest import AbTest, RaterSession
+        from core.errors import VisemeLabError
+        answer = self.ctx.prompts.abtest_rater(self)
+        if answer is None:
+            return None
+        folder, rater = answer
+        try:
+            test = AbTest.open(folder)
+            session = RaterSession(test.folder, test.design, rater)
+            test.check_stimuli(session.order)
+        except VisemeLabError as exc:
+            self.ctx.prompts.error(self, "VisemeLab", str(exc))
+            return None
+        if session.finished:
+            self.ctx.prompts.error(self, "VisemeLab",
+                                   f"{rater} has answered every trial of {folder}: the test is "
+                                   "finished for this rater")
+            return None
+        from app.abtest_window import RaterWindow
+        self.rater_window = RaterWindow(test, session)
+        self.rater_window.show()
+        return self.rater_window
 
     def relink_media(self) -> None:
         if self.ctx.project is not None:

@@ -141,11 +141,7 @@ def cmd_run(args) -> int:
         print(f"{session.rater} has answered all {session.total} trials: the test is finished "
               f"for this rater. Thank you!")
         return 0
-    missing = [str(test.stimulus(c, t.sentence)) for t in session.order for c in (t.left, t.right)
-               if not test.stimulus(c, t.sentence).is_file()]
-    if missing:
-        raise BadInput(f"{len(missing)} stimulus file(s) are missing", file=missing[0],
-                       hint="the test folder is incomplete; make it again")
+    test.check_stimuli(session.order)
     if shot:
         if headless:
             os.environ["QT_QPA_PLATFORM"] = "offscreen"

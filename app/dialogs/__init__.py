@@ -44,6 +44,15 @@ class Prompts:
         path, _ = QFileDialog.getSaveFileName(parent, title, suggested, filters)
         return Path(path) if path else None
 
+    def abtest_rater(self, parent: QWidget | None) -> tuple[Path, str] | None:
+        """The A/B test folder to rate and the rater's name; None when cancelled."""
+        from PySide6.QtWidgets import QInputDialog
+        folder = QFileDialog.getExistingDirectory(parent, "A/B test folder (made by abtest make)")
+        if not folder:
+            return None
+        name, ok = QInputDialog.getText(parent, "Rater", "Your name (your answers are kept under it):")
+        return (Path(folder), name.strip()) if ok and name.strip() else None
+
     def error(self, parent: QWidget | None, title: str, text: str) -> None:
         QMessageBox.critical(parent, title, text)
 

@@ -71,6 +71,14 @@ class AbTest:
                            f"{sentence}", file=str(self.folder / MANIFEST))
         return self.folder / rel
 
+    def check_stimuli(self, trials) -> None:
+        """Refuse a test whose stimulus videos for these trials are not all on disk."""
+        missing = [str(self.stimulus(c, t.sentence)) for t in trials for c in (t.left, t.right)
+                   if not self.stimulus(c, t.sentence).is_file()]
+        if missing:
+            raise BadInput(f"{len(missing)} stimulus file(s) are missing", file=missing[0],
+                           hint="the test folder is incomplete; make it again")
+
     def __post_init__(self) -> None:
         self._stimuli = {(s["condition"], s["sentence"]): s["file"]
                          for s in self.manifest.get("stimuli", [])}

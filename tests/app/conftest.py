@@ -60,6 +60,7 @@ class FakePrompts:
         self.errors: list[tuple[str, str]] = []
         self.confirm_answer = True
         self.confirms: list[tuple[str, str]] = []
+        self.abtest_answer = None
 
     def relink(self, parent, rec_id, kind, rel, root):
         self.asked.append(("relink", rec_id, kind, rel))
@@ -77,6 +78,9 @@ class FakePrompts:
     def confirm_import(self, parent, folder, preview):
         self.previews.append(preview)
         return self.import_ok
+
+    def abtest_rater(self, parent):
+        return self.abtest_answer
 
     def error(self, parent, title, text):
         self.errors.append((title, text))

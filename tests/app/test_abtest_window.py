@@ -202,3 +202,25 @@ def test_cli_screenshot_records_nothing(test_dir, tmp_path, monkeypatch, qapp):
     img = QImage(str(out))
     assert (img.width(), img.height()) == (900, 500)
     assert not (test_dir / "raters.csv").exists() and not (test_dir / "responses.csv").exists()
+
+
+def test_main_window_opens_the_rater_window(make_window, prompts, test_dir, tmp_path, qtbot):
+    """File > Rate an A/B test… asks for the folder and rater, then opens the rater window."""
+    from app.abtest_window import RaterWindow
+    w = make_window()
+    assert "Rate an A/B test" in w.act_rate.text()
+    prompts.abtest_answer = None                      # cancelled: nothing happens
+    assert w.rate_abtest() is None and not prompts.errors
+    prompts.abtest_answer = (tmp_path / "nowhere", "bea")
+    assert w.rate_abtest() is None
+    assert prompts.errors and "nowhere" in prompts.errors[-1][1]
+    prompts.abtest_answer = (test_dir, "bea")
+    rw = w.rate_abtest()
+    try:
+        assert isinstance(rw, RaterWindow) and rw.isVisible()
+        assert rw.session.rater == "bea"
+        assert "bea" in (test_dir / "raters.csv").read_text()
+        _assert_no_condition(rw, test_dir)
+    finally:
+        rw.close()
+        qtbot.wait(50)
