@@ -150,18 +150,27 @@ def compare(b: dict, t: dict) -> None:
           f"{(t['wall'] / t['dtr']) / (b['wall'] / b['dtr']):.2f}×")
     print(f"CPU: {cpu_b:.1f} s -> {cpu_t:.1f} s ({cpu_t / cpu_b:.2f}×)")
     diff = same_figures(b["figures"], t["figures"])
-    print("figures: " + ("identical in every stage" if not diff else
-                         f"differ in {', '.join(diff)}"))
+    print("figures (every result row and chosen setting): " + (
+        "identical in every stage" if not diff else f"differ in {', '.join(diff)}"))
+    for kind in sorted(b["figures"]):
+        nb = {a: v.get("edge") for a, v in (b["figures"][kind].get("best") or {}).items()
+              if v.get("edge")}
+        nt = {a: v.get("edge") for a, v in (t["figures"].get(kind, {}).get("best") or {}).items()
+              if v.get("edge")}
+        if nb != nt:
+            print(f"  {kind} edge notes: {nb}\n    -> {nt}")
     for kind in diff:
         for part in ("rows", "grid", "best"):
             x, y = b["figures"].get(kind, {}).get(part), t["figures"].get(kind, {}).get(part)
             if x == y:
                 continue
             if part == "best":
-                print(f"  {kind} best: {x}\n    -> {y}")
+                if _no_notes(x) != _no_notes(y):
+                    print(f"  {kind} best: {_no_notes(x)}\n    -> {_no_notes(y)}")
                 continue
-            n = sum(1 for p, q in zip(x or [], y or []) if p != q)
-            print(f"  {kind} {part}: {n} of {len(x or [])} rows differ"
+            which = [(p.get("algorithm"), p.get("subsets", p.get("min_occupancy")))
+                     for p, q in zip(x or [], y or []) if p != q]
+            print(f"  {kind} {part}: {len(which)} of {len(x or [])} rows differ {which}"
                   f"{'' if len(x or []) == len(y or []) else f', {len(x or [])} -> {len(y or [])} rows'}")
 
 
@@ -179,11 +188,18 @@ def report(name: str, r: dict) -> None:
               " ".join(f"{s['train_s'].get(a, 0.0):8.1f}" for a in algs))
 
 
+def _no_notes(best) -> dict:
+    return {a: {k: v for k, v in b.items() if k != "edge"} for a, b in (best or {}).items()}
+
+
 def same_figures(a: dict, b: dict) -> list[str]:
-    """The stages whose result rows differ (timing columns left out)."""
+    """The stages whose result rows or chosen settings differ (timing columns and the
+    wording of edge notes left out)."""
     diff = []
     for kind in sorted(set(a) | set(b)):
-        if a.get(kind) != b.get(kind):
+        x, y = a.get(kind, {}), b.get(kind, {})
+        if x.get("rows") != y.get("rows") or x.get("grid") != y.get("grid") or \
+                _no_notes(x.get("best")) != _no_notes(y.get("best")):
             diff.append(kind)
     return diff
 
