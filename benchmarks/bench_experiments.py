@@ -182,7 +182,8 @@ def report(name: str, r: dict) -> None:
           f"suite / yardstick {r['wall'] / r['dtr']:.0f}×")
     algs = sorted({a for s in r["stages"] for a in s["train_s"]})
     print(f"{'stage':20} {'wall s':>7} {'tasks':>6} " + " ".join(f"{a[:8]:>8}" for a in algs)
-          + "   (Σ training s per family)")
+          + "   (Σ training s per family; sweep-improvement's are sweep-occupancy's rows at the "
+          "best occupancy, and a reused run counts in every row that uses it)")
     for s in r["stages"]:
         print(f"{s['kind']:20} {s['wall']:7.1f} {s['tasks']:6d} " +
               " ".join(f"{s['train_s'].get(a, 0.0):8.1f}" for a in algs))
