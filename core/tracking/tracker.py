@@ -89,6 +89,7 @@ class Tracker:
         # each marker's own look: contrast and area above half height, updated as it goes
         self.ref_halfarea = np.maximum(half, 1.0).tolist()
         self.ref_contrast = np.maximum(contrast, self.dp.min_contrast).tolist()
+        self._rc_top = max(self.ref_contrast)         # the most contrasted marker's (per frame)
         self.prev_frame = frame
         self.prev_xy = xy0.tolist()
         self._gmin = params.gate_min_frac * self.scale
@@ -179,6 +180,7 @@ class Tracker:
         win = self.win
         r = self.radius
         q = self.p.qc
+        self._rc_top = max(self.ref_contrast)
         # ROI: each prediction's gate, plus room for a candidate's centroid window
         pad = r + win + 3 + self.p.roi_margin
         x0 = math.floor(min(p[0] - g for p, g in zip(pred, gate)) - pad)
@@ -292,6 +294,7 @@ class Tracker:
         for i in geometry_problems(xy, self.ref_width, q):
             if have[i] and "geometry" not in reasons[i]:
                 reasons[i].append("geometry")
+        self._credible(xy, have, measured, bridged, contrast, area, reasons, status)
         self._collapse(xy, have, measured, bridged, dist, pred, reasons, status)
         # status and confidence, then the filters and the reference statistics
         kf = self.kf
@@ -349,6 +352,45 @@ class Tracker:
         return StepResult(np.array(xy), np.array(status, dtype=np.int8),
                           np.array(conf, dtype=np.float32), reasons)
 
+    def _credible(self, xy, have, measured, bridged, contrast, area, reasons, status) -> None:
+        """Unplace the points whose position is not evidence of the marker (they become missing,
+        so they are interpolated and stay in the review queue, and the filter does not follow).
+
+        - A jump (faster than a face moves) is some other blob.
+        - A point carried by optical flow only is kept while nothing else is wrong with it.
+        - A marker that was not seen on the previous frame (covered by a finger, lost) is found
+          again only on a blob that looks like it on its own: its size and contrast, round, alone
+          in its gate, in the layout. Anything else near where it was hidden (the finger's edge,
+          a partly uncovered marker, teeth) is not placed. Found again on such a blob far from
+          the filter's drifting prediction is not a jump when the blob moved no faster than a
+          face can in the frames it was hidden.
+        """
+        age = self.last_age
+        rc, ra = self.ref_contrast, self.ref_halfarea
+        for i in range(self.m):
+            r = reasons[i]
+            if not (have[i] and r) or status[i] == _CORRECTED:
+                continue
+            if bridged[i]:
+                drop = any(x != "missing" for x in r)
+            elif age[i]:
+                drop = True
+                if r == ["jump"]:
+                    lx, ly = self.last[i]
+                    moved = math.hypot(xy[i][0] - lx, xy[i][1] - ly)
+                    if (moved <= self.p.qc.jump_frac * self.scale * (1 + age[i])
+                            and contrast[i] >= 0.6 * rc[i]
+                            and 0.65 * ra[i] <= area[i] <= 1.6 * ra[i]):
+                        r.clear()               # a clean re-acquisition: not a jump
+                        drop = False
+            else:
+                drop = "jump" in r
+            if drop:
+                have[i] = measured[i] = bridged[i] = False
+                xy[i] = [_NAN, _NAN]
+                if "missing" not in r:
+                    r.insert(0, "missing")
+
     def _collapse(self, xy, have, measured, bridged, dist, pred, reasons, status) -> None:
         """Two markers on one blob are never both right: the one farther from its prediction
         loses its position (missing, so the filter does not follow the other marker's blob),
@@ -396,7 +438,7 @@ class Tracker:
             rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
             # a bright neighbour in the surround (teeth below an upper-lip marker at low
             # resolution) lowers the measured contrast: accept down to the QC's own limit
-            if not (self.p.qc.low_contrast * rc <= c[2] <= 1.8 * rc
+            if not (self.p.qc.low_contrast * rc <= c[2] <= 1.8 * max(rc, self._rc_top)
                     and 0.65 * ra <= c[5] <= 1.5 * ra and d <= 0.5 * self._gmin):
                 continue
             if any(measured[k] and (xy[k][0] - x) ** 2 + (xy[k][1] - y) ** 2 < lim
@@ -409,9 +451,16 @@ class Tracker:
                 reasons[i].append("distractor")
 
     def _looks(self, i: int, c: list[float]) -> bool:
-        """Whether candidate c = [x, y, contrast, shift, row, area] could be marker i."""
+        """Whether candidate c = [x, y, contrast, shift, row, area] could be marker i.
+
+        Size is the marker's own; contrast must reach 0.4 of its own, but may exceed it as far
+        as 2.5 times the most contrasted marker's: a lip marker's contrast is measured against
+        the median of its surround, which jumps when the lip edge (bright skin on one side, lip
+        on the other) crosses it, so a marker can be three times as contrasted as when it was
+        first seen, while nothing brighter than every marker is a marker.
+        """
         rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
-        return 0.4 * rc <= c[2] <= 2.5 * rc and 0.45 * ra <= c[5] <= 1.6 * ra
+        return 0.4 * rc <= c[2] <= 2.5 * self._rc_top and 0.45 * ra <= c[5] <= 1.6 * ra
 
     # ------------------------------------------------------------------------------------------
     def _bridge(self, frame, lost, pred, gate, xy, bridged, reasons) -> None:
@@ -437,7 +486,10 @@ class Tracker:
         area, _ = blob_shape(g1, cx, cy, self.win)
         ref_c = np.array(self.ref_contrast)[idx]
         ref_h = np.array(self.ref_halfarea)[idx]
-        real = ok & ok2 & (height >= 0.6 * ref_c) & (area >= 0.6 * ref_h)
+        # flow carries a position forward from where the marker was seen on the previous frame
+        # (measured or bridged); it cannot start from the filter's guess for a hidden marker
+        seen = np.array([self.last_age[i] == 0 for i in lost])
+        real = seen & ok & ok2 & (height >= 0.6 * ref_c) & (area >= 0.6 * ref_h)
         # a marker-shaped peak at the prediction itself? if not, something covers it
         pa, pc = blob_shape(g1, prd[:, 0] - bx0, prd[:, 1] - by0, self.win)
         for j, i in enumerate(lost):

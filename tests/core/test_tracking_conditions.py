@@ -37,7 +37,10 @@ def test_two_markers_on_one_blob_are_never_auto(tmp_path):
         both_auto = (track.status[f, [TOP, BOTTOM]] == PointStatus.AUTO).all()
         assert not both_auto, f"frame {f}: two markers on one blob, both auto"
         assert review_frames(track)[f]
-    assert any("collapse" in track.flags.get((int(f), m), []) for f in merged
+    # the reason is shown where the two blobs meet (on the frames they are one blob, the
+    # lower-lip marker may instead be missing: it is not placed on the other marker's blob)
+    touching = np.flatnonzero(np.hypot(*(xy[:, TOP] - xy[:, BOTTOM]).T) < 2 * 2.5)
+    assert any("collapse" in track.flags.get((int(f), m), []) for f in touching
                for m in (TOP, BOTTOM))
     # never confident and wrong, and every frame > 3 px off is in the review queue
     assert not ((track.status == PointStatus.AUTO) & (err > 3.0)).any()
