@@ -85,9 +85,14 @@ def evaluate_video(video: Path, alignment=None, truth=None, events=None) -> dict
     finite = err[np.isfinite(err)]
     auto = tr.status[:n] == PointStatus.AUTO
     covered = np.zeros(err.shape, bool)                # points under a finger (unobservable)
-    for ev in events.get("occlusions", []):
-        fr = [f for f in ev["frames"] if f < n]
-        covered[fr, MARKERS.index(ev["marker"])] = True
+    if "covered" in events:                            # every marker a finger touches
+        for f, m in events["covered"]:
+            if f < n:
+                covered[f, MARKERS.index(m)] = True
+    else:                                              # only the marker it was put on
+        for ev in events.get("occlusions", []):
+            fr = [f for f in ev["frames"] if f < n]
+            covered[fr, MARKERS.index(ev["marker"])] = True
     seen_err = err[~covered]
     open_good = good & ~covered.any(axis=1)
     return {

@@ -20,7 +20,7 @@ from ..errors import BadInput
 from ..model import MARKERS
 from .coarticulation import articulate
 from .face import FaceGeometry, markers_from_articulation
-from .render import _Painter
+from .render import FINGER, _Painter
 from .speech import plan_utterance
 
 CODECS: dict[str, tuple[str, str]] = {"MJPG": ("MJPG", ".avi"), "mp4v": ("mp4v", ".mp4"),
@@ -150,7 +150,38 @@ def clip_markers(cond: Condition, n_frames: int | None = None, fps: float = 25.0
         m = ["top", "bottom", "left", "right", "nose"][j % 5]
         events["occlusions"].append({"marker": m, "frames": list(range(f0, min(n, f0 + 4))),
                                      "angle": float(rng.uniform(-0.8, 0.8))})
-    return times, np.round(xy, 3), events
+    xy = np.round(xy, 3)
+    events["covered"] = covered_points(xy, events["occlusions"], geo)
+    return times, xy, events
+
+
+def covered_points(xy: np.ndarray, occlusions: list[dict], geo: FaceGeometry
+                   ) -> list[list]:
+    """[frame, marker] of every marker a finger touches, not only the one it was put on.
+
+    A finger (render.FINGER: an ellipse from past the marker towards the hand) over the upper
+    lip often covers the lower-lip marker too, or part of a corner. A marker counts as touched
+    when any part of its disc, grown by a pixel of blur, lies under the finger: its position
+    cannot be measured there, so the evaluation does not count it as a visible point.
+    """
+    s = geo.px_per_mm
+    half_w, half_l, tip = FINGER[0] * s, FINGER[1] * s, FINGER[2] * s
+    reach = geo.marker_radius + 1.0
+    ang = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
+    ring = np.concatenate([[[0.0, 0.0]], np.stack([np.cos(ang), np.sin(ang)], 1) * reach,
+                           np.stack([np.cos(ang), np.sin(ang)], 1) * 0.5 * reach])
+    out: set[tuple[int, str]] = set()
+    for ev in occlusions:
+        a = float(ev["angle"])
+        u = np.array([np.sin(a), np.cos(a)])           # along the finger, towards the hand
+        v = np.array([np.cos(a), -np.sin(a)])
+        for f in ev["frames"]:
+            centre = xy[f, MARKERS.index(ev["marker"])] + (half_l - tip) * u
+            for m, name in enumerate(MARKERS):
+                d = xy[f, m] + ring - centre
+                if (((d @ v) / half_w) ** 2 + ((d @ u) / half_l) ** 2 <= 1.0).any():
+                    out.add((int(f), name))
+    return [[f, m] for f, m in sorted(out)]
 
 
 def make_clip(cond: Condition, out_dir: str | Path, n_frames: int | None = None,
