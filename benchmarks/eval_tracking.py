@@ -245,11 +245,31 @@ def evaluate_conditions(names: list[str] | None, seeds: int, out_dir: Path,
     return table
 
 
+def missed_targets(r: dict) -> list[str]:
+    """The issue-9 targets a condition's row misses, on the figures as the issue defines them
+    (every point, every frame); `(seen)` figures are reported beside them, not instead."""
+    t = CONDITION_TARGETS
+    out = []
+    if r["median_px"] > t["median_px"]:
+        out.append("median")
+    if r["p99_clip_px"] > t["p99_clip_px"]:
+        out.append("p99")
+    if r["queue_recall"] < t["queue_recall"]:
+        out.append("queued")
+    if r["confident_wrong"] > t["confident_wrong"]:
+        out.append("conf-wrong")
+    if r["clean_flagged"] > t["clean_flagged"]:
+        out.append("clean")
+    if r["size"] == "1280x720" and r["time_ratio"] > t["time_ratio_720p"]:
+        out.append("time")
+    return out
+
+
 def print_conditions(table: list[dict], out=sys.stdout) -> None:
-    """The per-condition table, with each figure's target."""
+    """The per-condition table, with each figure's target and the targets missed."""
     print(f"{'condition':<17}{'size':>10}{'codec':>6}{'frames':>7}{'median':>8}{'p99max':>8}"
           f"{'(seen)':>7}{'>3px':>6}{'queued':>8}{'conf-wrong':>11}{'clean':>7}{'flagged':>8}"
-          f"{'(seen)':>7}{'t/dec':>7}", file=out)
+          f"{'(seen)':>7}{'t/dec':>7}  missed", file=out)
     for r in table:
         if "frames" not in r:
             print(f"{r['condition']:<17} refused: {'; '.join(r['refused'])}", file=out)
@@ -258,13 +278,18 @@ def print_conditions(table: list[dict], out=sys.stdout) -> None:
               f"{r['median_px']:>8.3f}{r['p99_clip_px']:>8.2f}{r['p99_clip_visible_px']:>7.2f}"
               f"{r['bad_frames']:>6}{100 * r['queue_recall']:>7.1f}%{r['confident_wrong']:>11}"
               f"{r['clean_frames']:>7}{100 * r['clean_flagged']:>7.1f}%"
-              f"{100 * r['clean_visible_flagged']:>6.1f}%{r['time_ratio']:>7.2f}"
+              f"{100 * r['clean_visible_flagged']:>6.1f}%{r['time_ratio']:>7.2f}  "
+              f"{','.join(missed_targets(r)) or '-'}"
               f"{'  refused ' + str(len(r['refused'])) if r['refused'] else ''}", file=out)
     t = CONDITION_TARGETS
     print(f"targets: median <= {t['median_px']} px, p99 per clip <= {t['p99_clip_px']} px, "
           f"queued 100 %, confident-wrong 0, clean flagged <= {100 * t['clean_flagged']:.0f} %,"
-          f" time <= {t['time_ratio_720p']}x decode at 720p (CPU time, whole runs); (seen): without the points under "
-          "a finger / the frames with one", file=out)
+          f" time <= {t['time_ratio_720p']}x decode at 720p (CPU time, whole runs)", file=out)
+    print("median, p99max: error of every point of every frame (an interpolated point at its "
+          "filled-in position, a missing one as infinite); p99max is the worst clip's 99th "
+          "percentile. clean: frames whose points are all within 1 px, share in the review "
+          "queue. (seen): the same without the points a finger touches / the frames with one "
+          "(events 'covered'). missed: targets missed by the every-point figures.", file=out)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -58,7 +58,7 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition("dark-skin", skin=(62, 88, 120), lip=(60, 62, 110)),
     Condition("pale-red-lips", skin=(178, 200, 236), lip=(70, 60, 200)),
     Condition("dim-gain", gain=0.6, flicker=0.05),
-    Condition("bright-gain", gain=1.2),
+    Condition("bright-gain", gain=1.35),
     Condition("small-360x288", size=(360, 288), codec="MPEG1"),
     Condition("full-hd", size=(1920, 1080)),
     Condition("small-markers", marker_scale=0.6),

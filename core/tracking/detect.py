@@ -42,6 +42,16 @@ class DetectParams:
                             self.max_area_frac, self.max_aspect, self.min_fill, False)
 
     @property
+    def clipped_min_contrast(self) -> float:
+        """Contrast a clipped blob (peak at the sensor's white) must reach: half the threshold.
+
+        Over bright (over-exposed) skin a white marker cannot rise `min_contrast` above its
+        surround before it clips at 255; all it can show is the headroom left, so a blob that
+        reaches the white level only has to stand clearly out of the sensor noise.
+        """
+        return 0.5 * self.threshold
+
+    @property
     def block(self) -> int:
         """Block size of the local-mean threshold: about twice the marker diameter, odd."""
         return int(2 * np.ceil(2.2 * self.radius) + 1)
@@ -68,6 +78,7 @@ class Detections:
     boxes: np.ndarray               # (N, 4) x0, y0, x1, y1
     roi: Box = (0, 0, 0, 0)
     shift: np.ndarray | None = None  # (N,) centroid shift between two window sizes (see centroids)
+    clipped: np.ndarray | None = None  # (N,) bool: the peak is at the sensor's white (>= CLIP_LEVEL)
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
@@ -76,7 +87,15 @@ class Detections:
         """The rows where `keep` is true (a bool mask or indices)."""
         return Detections(self.xy[keep], self.area[keep], self.contrast[keep],
                           self.roundness[keep], self.marker_like[keep], self.boxes[keep], self.roi,
-                          None if self.shift is None else self.shift[keep])
+                          None if self.shift is None else self.shift[keep],
+                          None if self.clipped is None else self.clipped[keep])
+
+    def relative_contrast(self) -> np.ndarray:
+        """Contrast for comparing blobs with each other: a clipped blob shows only the headroom
+        its surround leaves, so it counts as bright as the brightest blob."""
+        if self.clipped is None or not self.clipped.any() or len(self) == 0:
+            return self.contrast
+        return np.where(self.clipped, self.contrast.max(), self.contrast)
 
     def markers(self) -> "Detections":
         """Only the marker-like candidates."""
@@ -84,6 +103,41 @@ class Detections:
 
 
 _OPEN_KERNEL = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+CLIP_LEVEL = 250
+"""A grey level at or above this is the sensor's white: the peak of a blob there is clipped."""
+_MARGIN_LUTS: dict[int, np.ndarray] = {}
+
+
+def _margin_lut(threshold: int) -> np.ndarray:
+    """Grey level a pixel must exceed, per local mean: mean + threshold, or where the mean is
+    so bright that less than twice the threshold is left below white, mean + half of that."""
+    lut = _MARGIN_LUTS.get(threshold)
+    if lut is None:
+        m = np.arange(256, dtype=np.float64)
+        lut = np.minimum(255, m + np.minimum(threshold, np.floor(0.5 * (255 - m))))
+        lut = _MARGIN_LUTS[threshold] = lut.astype(np.uint8)
+    return lut
+
+
+def peak_level(gray: np.ndarray, x: float, y: float) -> int:
+    """The brightest grey level in the 3x3 pixels around (x, y) (a blob's peak)."""
+    gh, gw = gray.shape
+    xi = min(gw - 2, max(1, int(x + 0.5)))
+    yi = min(gh - 2, max(1, int(y + 0.5)))
+    return int(gray[yi - 1:yi + 2, xi - 1:xi + 2].max())
+
+
+def bright_mask(gray: np.ndarray, params: "DetectParams") -> np.ndarray:
+    """Pixels brighter than their local mean (over `params.block`) by the threshold, the
+    threshold shrinking to half the headroom left where the surround is over-exposed.
+
+    Below a local mean of 255 - 2 x threshold this is exactly OpenCV's mean adaptive threshold
+    (same box mean, same borders); above it a white marker on over-exposed skin, which cannot
+    rise the full threshold before clipping, still stands out.
+    """
+    b = params.block
+    mean = cv2.blur(gray, (b, b), borderType=cv2.BORDER_REPLICATE)
+    return cv2.compare(gray, cv2.LUT(mean, _margin_lut(int(params.threshold))), cv2.CMP_GT)
 
 
 def to_gray(img: np.ndarray) -> np.ndarray:
@@ -120,8 +174,7 @@ def components(gray: np.ndarray, params: DetectParams,
     within reach of one of those points. Plain Python, because a frame has a few dozen blobs at
     most and numpy's per-call cost would dominate.
     """
-    bw = cv2.adaptiveThreshold(gray, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY,
-                               params.block, -params.threshold)
+    bw = bright_mask(gray, params)
     r = params.radius
     if r >= 2.5:
         # opening drops the one-pixel rims that the local mean leaves along dark edges (mouth
@@ -188,13 +241,17 @@ def detect_gray(gray: np.ndarray, origin: tuple[int, int],
     contrast = np.zeros(len(rows))
     shift = np.zeros(len(rows))
     marker_like = np.zeros(len(rows), bool)
+    clipped = np.zeros(len(rows), bool)
     if k:
         cx, cy, height, ok, sh = centroids(gray, xy[k, 0], xy[k, 1], params.window, True)
         xy[k, 0] = cx
         xy[k, 1] = cy
         contrast[k] = height
         shift[k] = sh
-        marker_like[k] = ok & (height >= params.min_contrast)
+        clipped[k] = [peak_level(gray, a, b) >= CLIP_LEVEL
+                      for a, b in zip(cx.tolist(), cy.tolist())]
+        marker_like[k] = ok & ((height >= params.min_contrast) | (
+            clipped[k] & (height >= params.clipped_min_contrast)))
         if len(k) > 1:
             _dedupe(xy, area, marker_like, r)
     xy[:, 0] += ox
@@ -203,12 +260,13 @@ def detect_gray(gray: np.ndarray, origin: tuple[int, int],
     boxes[:, [0, 2]] += ox
     boxes[:, [1, 3]] += oy
     roundness = np.array([row[3] for row in rows]) / (math.pi / 4)
-    return Detections(xy, area, contrast, roundness, marker_like, boxes, roi, shift)
+    return Detections(xy, area, contrast, roundness, marker_like, boxes, roi, shift, clipped)
 
 
 def _empty(roi: Box) -> Detections:
     return Detections(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0),
-                      np.zeros(0, bool), np.zeros((0, 4), int), roi, np.zeros(0))
+                      np.zeros(0, bool), np.zeros((0, 4), int), roi, np.zeros(0),
+                      np.zeros(0, bool))
 
 
 def _dedupe(xy: np.ndarray, area: np.ndarray, marker_like: np.ndarray, r: float) -> None:

@@ -109,13 +109,13 @@ def find_layout(det: Detections, max_candidates: int = 18) -> Layout | None:
     if len(m) < 6:
         return None
     if len(m) > max_candidates:                  # keep the strongest, roundest blobs
-        order = np.argsort(-(m.contrast * np.minimum(m.roundness, 1.0)))[:max_candidates]
-        m = m.select(np.sort(order))
+        order = np.argsort(-(m.relative_contrast() * np.minimum(m.roundness, 1.0)))
+        m = m.select(np.sort(order[:max_candidates]))
     combos = np.array(list(combinations(range(len(m)), 6)), dtype=np.intp)
     pts = m.xy[combos]
     perm = _roles(pts)
     sel = np.take_along_axis(combos, perm, axis=1)
-    scores = layout_score(m.xy[sel], m.area[sel], m.contrast[sel])
+    scores = layout_score(m.xy[sel], m.area[sel], m.relative_contrast()[sel])
     best = int(np.argmin(scores))
     if not np.isfinite(scores[best]):
         return None

@@ -19,12 +19,14 @@ from scipy.optimize import linear_sum_assignment
 from core.model import PointStatus
 
 from .detect import (
+    CLIP_LEVEL,
     DetectParams,
     blob_shape,
     clip_box,
     components,
     measure,
     measure_lists,
+    peak_level,
     refine,
     to_gray,
 )
@@ -88,8 +90,12 @@ class Tracker:
         _, _, contrast, _, _, half = measure(gray, xy0[:, 0], xy0[:, 1], self.win)
         # each marker's own look: contrast and area above half height, updated as it goes
         self.ref_halfarea = np.maximum(half, 1.0).tolist()
-        self.ref_contrast = np.maximum(contrast, self.dp.min_contrast).tolist()
+        # (at least the detector's minimum; a clipped marker on over-exposed skin: its own)
+        floor = np.array([self.dp.clipped_min_contrast if peak_level(gray, x, y) >= CLIP_LEVEL
+                          else self.dp.min_contrast for x, y in xy0.tolist()])
+        self.ref_contrast = np.maximum(contrast, floor).tolist()
         self._rc_top = max(self.ref_contrast)         # the most contrasted marker's (per frame)
+        self._clipped: list[bool] | None = None       # per marker, set by _detect for _finish
         self.prev_frame = frame
         self.prev_xy = xy0.tolist()
         self._gmin = params.gate_min_frac * self.scale
@@ -198,9 +204,16 @@ class Tracker:
             cx, cy, hh, ok, sh, ar = measure_lists(gray, [rows[j][0] for j in cand],
                                                    [rows[j][1] for j in cand], win, shape=el)
             min_c = self.dp.min_contrast
+            clip_c = self.dp.clipped_min_contrast
+            low = max(min_c, 0.5 * self._rc_top)     # below this, contrast is judged
             for x, y, h, o, s_, a_, j, e in zip(cx, cy, hh, ok, sh, ar, cand, el):
-                if o and h >= min_c:
-                    cands.append([x + x0, y + y0, h, s_, j, a_, e])
+                if not o or h < clip_c:
+                    continue
+                # a peak at the sensor's white (as white markers usually are): its contrast is
+                # only the headroom its surround leaves, not evidence of what it is
+                clipped = h < low and peak_level(gray, x, y) >= CLIP_LEVEL
+                if h >= min_c or clipped:
+                    cands.append([x + x0, y + y0, h, s_, j, a_, e, clipped])
             if len(cands) > 1:
                 cands = _dedupe(cands, rows, max(r, 2.0))
         if fixed and cands:                  # a corrected point owns its blob
@@ -213,6 +226,7 @@ class Tracker:
         reasons: list[list[str]] = [[] for _ in range(m)]
         contrast = [0.0] * m
         area = [0.0] * m
+        clipped = self._clipped = [False] * m
         for i in free:
             j = match[i]
             if j >= 0:
@@ -220,6 +234,7 @@ class Tracker:
                 xy[i] = [c[0], c[1]]
                 contrast[i] = c[2]
                 area[i] = c[5]
+                clipped[i] = c[7]
         measured = [match[i] >= 0 for i in range(m)]
         lost = [i for i in free if match[i] < 0]
         rescue = [i for i in lost if self.last_age[i] == 0]
@@ -276,10 +291,12 @@ class Tracker:
         limit = q.jump_frac * self.scale
         gmin = self._gmin
         have = [a or b for a, b in zip(measured, bridged)]
+        clipped = self._clipped or [False] * m          # set by _detect only
+        self._clipped = None
         for i in range(m):
             r = reasons[i]
             if measured[i]:
-                if contrast[i] < low_c * rc[i]:
+                if contrast[i] < low_c * rc[i] and not clipped[i]:
                     r.append("low_contrast")
                 if area[i] < occ_a * ra[i]:                  # partly covered
                     r.append("occlusion")
@@ -294,13 +311,24 @@ class Tracker:
         for i in geometry_problems(xy, self.ref_width, q):
             if have[i] and "geometry" not in reasons[i]:
                 reasons[i].append("geometry")
-        self._credible(xy, have, measured, bridged, contrast, area, reasons, status)
+        self._credible(xy, have, measured, bridged, contrast, area, dist, reasons, status)
         self._collapse(xy, have, measured, bridged, dist, pred, reasons, status)
         # status and confidence, then the filters and the reference statistics
         kf = self.kf
         ema = self.p.ema
         clean = True
         seen = []                                   # markers whose filter takes this position
+        # how the face moved: the median step of the markers measured here and last frame
+        prev = self.prev_xy
+        steps = [(xy[i][0] - prev[i][0], xy[i][1] - prev[i][1]) for i in range(m)
+                 if measured[i] and age[i] == 0]
+        if len(steps) >= 2:
+            sx = sorted(v[0] for v in steps)
+            sy = sorted(v[1] for v in steps)
+            k = len(steps)
+            face = (0.5 * (sx[(k - 1) // 2] + sx[k // 2]), 0.5 * (sy[(k - 1) // 2] + sy[k // 2]))
+        else:
+            face = (0.0, 0.0)
         for i in range(m):
             if status[i] == _CORRECTED:
                 kf.reset(i, xy[i], vel=(kf.vx[i], kf.vy[i]))
@@ -310,7 +338,13 @@ class Tracker:
                 continue
             if not have[i]:
                 status[i] = _MISSING
-                kf.damp(i, 0.5)                               # lost: stop drifting
+                # a hidden marker is looked for where it was last seen, moved with the face:
+                # its own velocity (perhaps from a bad last measurement) would carry the
+                # prediction away until the marker, back in view, lay outside every gate
+                bx, by = (last[i][0], last[i][1]) if age[i] == 0 else (kf.x[i], kf.y[i])
+                kf.x[i] = bx + face[0]
+                kf.y[i] = by + face[1]
+                kf.vx[i] = kf.vy[i] = 0.0
                 age[i] += 1
                 clean = False
                 continue
@@ -352,18 +386,22 @@ class Tracker:
         return StepResult(np.array(xy), np.array(status, dtype=np.int8),
                           np.array(conf, dtype=np.float32), reasons)
 
-    def _credible(self, xy, have, measured, bridged, contrast, area, reasons, status) -> None:
+    def _credible(self, xy, have, measured, bridged, contrast, area, dist, reasons, status
+                  ) -> None:
         """Unplace the points whose position is not evidence of the marker (they become missing,
         so they are interpolated and stay in the review queue, and the filter does not follow).
 
-        - A jump (faster than a face moves) is some other blob.
-        - A point carried by optical flow only is kept while nothing else is wrong with it.
+        - A jump (faster than a face moves) is some other blob; a blob smaller or fainter than
+          the marker's own (`occlusion`, `low_contrast`) is a marker partly covered, whose
+          centroid lies on the visible part, or the edge of what covers it.
+        - A point carried by optical flow only is kept unless it jumped or left the layout.
         - A marker that was not seen on the previous frame (covered by a finger, lost) is found
-          again only on a blob that looks like it on its own: its size and contrast, round, alone
-          in its gate, in the layout. Anything else near where it was hidden (the finger's edge,
-          a partly uncovered marker, teeth) is not placed. Found again on such a blob far from
-          the filter's drifting prediction is not a jump when the blob moved no faster than a
-          face can in the frames it was hidden.
+          again only on a blob that looks like it on its own: its size and contrast, alone in
+          its gate, in the layout (a bright neighbour pulling its centroid, `distractor`, is
+          kept and flagged if it is close to where the marker was hidden). Anything else near where it was hidden (the finger's edge, a
+          partly uncovered marker) is not placed. Found again on such a blob far from the
+          filter's prediction is not a jump when the blob moved no faster than a face can in
+          the frames it was hidden.
         """
         age = self.last_age
         rc, ra = self.ref_contrast, self.ref_halfarea
@@ -372,9 +410,11 @@ class Tracker:
             if not (have[i] and r) or status[i] == _CORRECTED:
                 continue
             if bridged[i]:
-                drop = any(x != "missing" for x in r)
+                drop = "jump" in r or "geometry" in r
             elif age[i]:
-                drop = True
+                # a bright neighbour pulling the centroid is allowed close to where the marker
+                # was hidden (as in _rescue), not farther
+                drop = r != ["distractor"] or dist[i] > 0.5 * self._gmin
                 if r == ["jump"]:
                     lx, ly = self.last[i]
                     moved = math.hypot(xy[i][0] - lx, xy[i][1] - ly)
@@ -383,8 +423,8 @@ class Tracker:
                             and 0.65 * ra[i] <= area[i] <= 1.6 * ra[i]):
                         r.clear()               # a clean re-acquisition: not a jump
                         drop = False
-            else:
-                drop = "jump" in r
+            else:                               # partly hidden, or some other blob
+                drop = "jump" in r or "occlusion" in r or "low_contrast" in r
             if drop:
                 have[i] = measured[i] = bridged[i] = False
                 xy[i] = [_NAN, _NAN]
@@ -438,7 +478,10 @@ class Tracker:
             rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
             # a bright neighbour in the surround (teeth below an upper-lip marker at low
             # resolution) lowers the measured contrast: accept down to the QC's own limit
-            if not (self.p.qc.low_contrast * rc <= c[2] <= 1.8 * max(rc, self._rc_top)
+            clip = peak_level(gray, float(cx[j]), float(cy[j])) >= CLIP_LEVEL
+            if not ((self.p.qc.low_contrast * rc <= c[2] or (
+                        clip and c[2] >= self.dp.clipped_min_contrast))
+                    and c[2] <= 1.8 * max(rc, self._rc_top)
                     and 0.65 * ra <= c[5] <= 1.5 * ra and d <= 0.5 * self._gmin):
                 continue
             if any(measured[k] and (xy[k][0] - x) ** 2 + (xy[k][1] - y) ** 2 < lim
@@ -447,6 +490,7 @@ class Tracker:
             xy[i] = [x, y]
             measured[i] = True
             contrast[i], area[i], dist[i] = c[2], c[5], d
+            self._clipped[i] = clip
             if c[3] > self._shift:
                 reasons[i].append("distractor")
 
@@ -457,10 +501,13 @@ class Tracker:
         as 2.5 times the most contrasted marker's: a lip marker's contrast is measured against
         the median of its surround, which jumps when the lip edge (bright skin on one side, lip
         on the other) crosses it, so a marker can be three times as contrasted as when it was
-        first seen, while nothing brighter than every marker is a marker.
+        first seen, while nothing brighter than every marker is a marker. A clipped candidate
+        (its peak at the sensor's white, over-exposed surround) passed the detector's clipped
+        contrast and is judged by its size: its contrast only says how bright its surround is.
         """
         rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
-        return 0.4 * rc <= c[2] <= 2.5 * self._rc_top and 0.45 * ra <= c[5] <= 1.6 * ra
+        return ((0.4 * rc <= c[2] or c[7]) and c[2] <= 2.5 * self._rc_top
+                and 0.45 * ra <= c[5] <= 1.6 * ra)
 
     # ------------------------------------------------------------------------------------------
     def _bridge(self, frame, lost, pred, gate, xy, bridged, reasons) -> None:

@@ -7,9 +7,9 @@ import numpy as np
 
 from core.demo.conditions import CONDITIONS, Condition, clip_markers, make_clip
 from core.demo.render import render_video
-from core.model import PointStatus
+from core.model import MARKERS, PointStatus
 from core.tracking import track_video
-from core.tracking.review import review_frames
+from core.tracking.review import point_reasons, review_frames, review_points
 
 TOP, BOTTOM = 2, 3
 
@@ -60,3 +60,63 @@ def test_bright_teeth_open_mouth_is_never_confident_and_wrong(tmp_path):
         bad = err.max(axis=1) > 3.0
         assert review_frames(track)[bad].all()
         assert np.median(err[np.isfinite(err)]) < 0.15
+
+
+def _covered(events, shape):
+    """(F, 6) masks: the marker each finger was put on (hidden), every marker a finger touches."""
+    hidden = np.zeros(shape, bool)
+    touched = np.zeros(shape, bool)
+    for ev in events["occlusions"]:
+        hidden[ev["frames"], MARKERS.index(ev["marker"])] = True
+    for f, m in events["covered"]:
+        touched[f, MARKERS.index(m)] = True
+    return hidden, touched
+
+
+def test_a_finger_hides_its_marker_and_flags_nothing_else(tmp_path):
+    """Fingers over the lip and corner markers: the hidden marker is missing or interpolated
+    (in the review queue) on every frame of the finger, never placed on the finger's edge, and
+    the frames without a finger are not flagged because of it."""
+    base = next(c for c in CONDITIONS if c.name == "fingers")
+    placed_under_finger = clean_flagged = clean = 0
+    for seed in (0, 1, 2):
+        cond = dataclasses.replace(base, size=(640, 360), seed=seed)
+        video, xy, events = make_clip(cond, tmp_path / str(seed), n_frames=50)
+        track, err = _score(video, xy)
+        hidden, touched = _covered(events, err.shape)
+        assert hidden.sum() == 12 and (touched & ~hidden).any()   # a finger covers a neighbour
+        st = track.status
+        in_queue = review_points(track)
+        # the covered marker: never placed, always in the queue, with a reason
+        assert np.isin(st[hidden], (PointStatus.MISSING, PointStatus.INTERPOLATED)).all()
+        assert in_queue[hidden].all()
+        for f, m in zip(*np.nonzero(hidden)):
+            assert point_reasons(track, int(f), int(m))
+        # a touched neighbour is placed only where it really is (not on the finger's edge)
+        placed = np.isin(st, (PointStatus.AUTO, PointStatus.FLAGGED))
+        placed_under_finger += int((touched & placed & (err > 1.5)).sum())
+        # never confident and wrong; every frame more than 3 px off is in the queue
+        assert not ((st == PointStatus.AUTO) & (err > 3.0)).any()
+        assert review_frames(track)[err.max(axis=1) > 3.0].all()
+        # frames no finger touches, all points within 1 px: not in the queue
+        good = (err.max(axis=1) <= 1.0) & ~touched.any(axis=1)
+        clean += int(good.sum())
+        clean_flagged += int((good & review_frames(track)).sum())
+    assert placed_under_finger == 0
+    assert clean > 100 and clean_flagged == 0
+
+
+def test_overexposed_face_is_tracked(tmp_path):
+    """Gain 1.35: the skin is near white and the markers clip at 255, a dozen grey levels above
+    it. The detector's threshold follows the headroom the surround leaves, so the face is found
+    and tracked, accurately and without a flood of flags."""
+    base = next(c for c in CONDITIONS if c.name == "bright-gain")
+    assert base.gain >= 1.35
+    for seed in (0, 1):                  # at 720p, the condition's size (its markers are 5 px)
+        cond = dataclasses.replace(base, seed=seed)
+        video, xy, _ev = make_clip(cond, tmp_path / str(seed), n_frames=40)
+        track, err = _score(video, xy)
+        assert np.median(err) < 0.15
+        assert np.percentile(err, 99) < 1.0
+        assert not ((track.status == PointStatus.AUTO) & (err > 3.0)).any()
+        assert review_frames(track).mean() <= 0.05
