@@ -16,7 +16,11 @@ With `--conditions [NAME ...]` it renders the project's own test conditions inst
 codecs, head motion, fingers, highlights; `--seeds K` clips each) and prints, per condition, the
 issue-9 figures: median error, worst per-clip p99, share of frames > 3 px off that are in the
 review queue, confident-wrong points (auto, > 3 px off), clean frames (all <= 1 px) in the
-queue, and tracking time over decoding time of the same files (whole runs, one thread).
+queue, and tracking time over decoding time of the same files (whole runs, one thread), and
+the targets missed. Median and p99 cover every point (interpolated ones at their filled-in
+position, missing ones as infinite); "(seen)" columns repeat p99 and clean-flagged without the
+points a finger touches (the clip's `covered` events), beside the every-point figures, which
+are the ones judged. docs/tracking.md explains each figure.
 """
 from __future__ import annotations
 
