@@ -94,8 +94,15 @@ class Tracker:
         floor = np.array([self.dp.clipped_min_contrast if peak_level(gray, x, y) >= CLIP_LEVEL
                           else self.dp.min_contrast for x, y in xy0.tolist()])
         self.ref_contrast = np.maximum(contrast, floor).tolist()
+        # and its peak grey level: a white marker is the brightest thing around it, while skin
+        # between a finger and a shadow, or a lip highlight, can stand out as much but peaks lower
+        self.ref_peak = [float(peak_level(gray, x, y)) for x, y in xy0.tolist()]
+        self._peaks: list[float] | None = None
         self._rc_top = max(self.ref_contrast)         # the most contrasted marker's (per frame)
         self._clipped: list[bool] | None = None       # per marker, set by _detect for _finish
+        self._near: list[list[tuple[float, float, int]]] = [[] for _ in range(self.m)]
+        self._steps = 0                               # frames stepped
+        self._pred: list[tuple[float, float]] = []    # this frame's predictions (_detect)
         self.prev_frame = frame
         self.prev_xy = xy0.tolist()
         self._gmin = params.gate_min_frac * self.scale
@@ -121,6 +128,7 @@ class Tracker:
 
     def step(self, frame: np.ndarray, fixed: dict[int, np.ndarray] | None = None) -> StepResult:
         """Track one new frame; `fixed` maps marker index to a trusted (corrected) position."""
+        self._steps += 1
         pred = self.kf.predict()
         gate = self.gates()
         if fixed:
@@ -205,15 +213,15 @@ class Tracker:
                                                    [rows[j][1] for j in cand], win, shape=el)
             min_c = self.dp.min_contrast
             clip_c = self.dp.clipped_min_contrast
-            low = max(min_c, 0.5 * self._rc_top)     # below this, contrast is judged
             for x, y, h, o, s_, a_, j, e in zip(cx, cy, hh, ok, sh, ar, cand, el):
                 if not o or h < clip_c:
                     continue
                 # a peak at the sensor's white (as white markers usually are): its contrast is
                 # only the headroom its surround leaves, not evidence of what it is
-                clipped = h < low and peak_level(gray, x, y) >= CLIP_LEVEL
+                peak = peak_level(gray, x, y)
+                clipped = peak >= CLIP_LEVEL
                 if h >= min_c or clipped:
-                    cands.append([x + x0, y + y0, h, s_, j, a_, e, clipped])
+                    cands.append([x + x0, y + y0, h, s_, j, a_, e, clipped, peak])
             if len(cands) > 1:
                 cands = _dedupe(cands, rows, max(r, 2.0))
         if fixed and cands:                  # a corrected point owns its blob
@@ -221,12 +229,14 @@ class Tracker:
             cands = [c for c in cands if all((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 > lim
                                              for p in fixed.values())]
         free = [i for i in range(m) if not fixed or i not in fixed]
+        self._pred = pred
         match, dist = _match(pred, gate, cands, free, self._looks)
         xy = [[_NAN, _NAN] for _ in range(m)]
         reasons: list[list[str]] = [[] for _ in range(m)]
         contrast = [0.0] * m
         area = [0.0] * m
         clipped = self._clipped = [False] * m
+        peaks = self._peaks = [-1.0] * m
         for i in free:
             j = match[i]
             if j >= 0:
@@ -235,6 +245,7 @@ class Tracker:
                 contrast[i] = c[2]
                 area[i] = c[5]
                 clipped[i] = c[7]
+                peaks[i] = c[8]
         measured = [match[i] >= 0 for i in range(m)]
         lost = [i for i in free if match[i] < 0]
         rescue = [i for i in lost if self.last_age[i] == 0]
@@ -248,6 +259,7 @@ class Tracker:
         # checks that need the detections: extra blobs in a gate, distractors
         used = set(j for j in match if j >= 0)
         spare = [c for j, c in enumerate(cands) if j not in used]
+        self._remember_neighbours(xy, match, spare)
         for i in free:
             if not (measured[i] or bridged[i]):
                 continue
@@ -292,7 +304,8 @@ class Tracker:
         gmin = self._gmin
         have = [a or b for a, b in zip(measured, bridged)]
         clipped = self._clipped or [False] * m          # set by _detect only
-        self._clipped = None
+        peaks = self._peaks
+        self._clipped = self._peaks = None
         for i in range(m):
             r = reasons[i]
             if measured[i]:
@@ -311,7 +324,7 @@ class Tracker:
         for i in geometry_problems(xy, self.ref_width, q):
             if have[i] and "geometry" not in reasons[i]:
                 reasons[i].append("geometry")
-        self._credible(xy, have, measured, bridged, contrast, area, dist, reasons, status)
+        self._credible(xy, have, measured, bridged, dist, reasons, status)
         self._collapse(xy, have, measured, bridged, dist, pred, reasons, status)
         # status and confidence, then the filters and the reference statistics
         kf = self.kf
@@ -370,6 +383,8 @@ class Tracker:
                 else:
                     rc[i] += ema * (contrast[i] - rc[i])
                     ra[i] += ema * (area[i] - ra[i])
+                    if peaks and peaks[i] >= 0:
+                        self.ref_peak[i] += ema * (peaks[i] - self.ref_peak[i])
                 conf[i] = cf
             seen.append(i)
             last[i] = xy[i]
@@ -386,8 +401,7 @@ class Tracker:
         return StepResult(np.array(xy), np.array(status, dtype=np.int8),
                           np.array(conf, dtype=np.float32), reasons)
 
-    def _credible(self, xy, have, measured, bridged, contrast, area, dist, reasons, status
-                  ) -> None:
+    def _credible(self, xy, have, measured, bridged, dist, reasons, status) -> None:
         """Unplace the points whose position is not evidence of the marker (they become missing,
         so they are interpolated and stay in the review queue, and the filter does not follow).
 
@@ -397,14 +411,14 @@ class Tracker:
         - A point carried by optical flow only is kept unless it jumped or left the layout.
         - A marker that was not seen on the previous frame (covered by a finger, lost) is found
           again only on a blob that looks like it on its own: its size and contrast, alone in
-          its gate, in the layout (a bright neighbour pulling its centroid, `distractor`, is
-          kept and flagged if it is close to where the marker was hidden). Anything else near where it was hidden (the finger's edge, a
-          partly uncovered marker) is not placed. Found again on such a blob far from the
-          filter's prediction is not a jump when the blob moved no faster than a face can in
-          the frames it was hidden.
+          its gate, in the layout, no farther than a frame's speech movement (`jump`) from
+          where it was hidden (the prediction: where it was last seen, moved with the face),
+          and not where a blob beside it was while it was visible (`_remember_neighbours`).
+          A bright neighbour pulling its centroid (`distractor`) is kept and flagged if it is
+          close to that prediction. Anything else (the finger's edge, a partly uncovered
+          marker, a lip highlight) is not placed: it stays missing, in the review queue.
         """
         age = self.last_age
-        rc, ra = self.ref_contrast, self.ref_halfarea
         for i in range(self.m):
             r = reasons[i]
             if not (have[i] and r) or status[i] == _CORRECTED:
@@ -415,14 +429,6 @@ class Tracker:
                 # a bright neighbour pulling the centroid is allowed close to where the marker
                 # was hidden (as in _rescue), not farther
                 drop = r != ["distractor"] or dist[i] > 0.5 * self._gmin
-                if r == ["jump"]:
-                    lx, ly = self.last[i]
-                    moved = math.hypot(xy[i][0] - lx, xy[i][1] - ly)
-                    if (moved <= self.p.qc.jump_frac * self.scale * (1 + age[i])
-                            and contrast[i] >= 0.6 * rc[i]
-                            and 0.65 * ra[i] <= area[i] <= 1.6 * ra[i]):
-                        r.clear()               # a clean re-acquisition: not a jump
-                        drop = False
             else:                               # partly hidden, or some other blob
                 drop = "jump" in r or "occlusion" in r or "low_contrast" in r
             if drop:
@@ -494,7 +500,32 @@ class Tracker:
             if c[3] > self._shift:
                 reasons[i].append("distractor")
 
-    def _looks(self, i: int, c: list[float]) -> bool:
+    def _remember_neighbours(self, xy, match, spare) -> None:
+        """For each marker seen here, the offsets of the marker-like blobs beside it (3 marker
+        radii to a gate away) that are no marker (lip highlights, glints), each remembered for
+        four full detections after it was last seen there. When the marker is
+        covered they are still there, where they were relative to it, and `_looks` does not
+        take them for it: the marker is missing instead of jumping onto a highlight."""
+        if not spare:
+            return
+        reach = (self._gmax + self.radius) ** 2
+        close = (3.0 * self.radius) ** 2           # nearer ones touch it: extra_detection
+        same = (2.0 * self.radius) ** 2
+        now = self._steps
+        keep = 4 * self.p.full_every                # frames a neighbour is remembered unseen
+        for i in range(self.m):
+            if match[i] < 0 or self.last_age[i]:
+                continue
+            x, y = xy[i]
+            new = [(c[0] - x, c[1] - y, now) for c in spare
+                   if close < (c[0] - x) ** 2 + (c[1] - y) ** 2 <= reach
+                   and self._looks(i, c, False)]
+            # a frame that misses one (a finger over it) does not forget it at once
+            old = [o for o in self._near[i] if now - o[2] <= keep
+                   and all((o[0] - a) ** 2 + (o[1] - b) ** 2 >= same for a, b, _ in new)]
+            self._near[i] = new + old
+
+    def _looks(self, i: int, c: list[float], beside: bool = True) -> bool:
         """Whether candidate c = [x, y, contrast, shift, row, area] could be marker i.
 
         Size is the marker's own; contrast must reach 0.4 of its own, but may exceed it as far
@@ -504,10 +535,19 @@ class Tracker:
         first seen, while nothing brighter than every marker is a marker. A clipped candidate
         (its peak at the sensor's white, over-exposed surround) passed the detector's clipped
         contrast and is judged by its size: its contrast only says how bright its surround is.
+        Its peak must come within half its contrast of the marker's own peak level.
         """
         rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
-        return ((0.4 * rc <= c[2] or c[7]) and c[2] <= 2.5 * self._rc_top
-                and 0.45 * ra <= c[5] <= 1.6 * ra)
+        if not ((0.4 * rc <= c[2] or c[7]) and c[2] <= 2.5 * self._rc_top
+                and 0.45 * ra <= c[5] <= 1.6 * ra and c[8] >= self.ref_peak[i] - 0.5 * rc):
+            return False
+        if beside and self._near[i]:        # not a blob that was beside it while it was seen
+            px, py = self._pred[i]
+            lim = (2.0 * self.radius) ** 2
+            for ox, oy, _ in self._near[i]:
+                if (c[0] - px - ox) ** 2 + (c[1] - py - oy) ** 2 < lim:
+                    return False
+        return True
 
     # ------------------------------------------------------------------------------------------
     def _bridge(self, frame, lost, pred, gate, xy, bridged, reasons) -> None:

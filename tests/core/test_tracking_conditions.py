@@ -120,3 +120,18 @@ def test_overexposed_face_is_tracked(tmp_path):
         assert np.percentile(err, 99) < 1.0
         assert not ((track.status == PointStatus.AUTO) & (err > 3.0)).any()
         assert review_frames(track).mean() <= 0.05
+
+
+def test_a_hidden_marker_does_not_jump_onto_a_lip_glint(tmp_path):
+    """Fingers and marker-like glints on the lips together: while a finger hides a lip marker,
+    the glint beside it (seen there while the marker was visible) is not taken for it."""
+    for seed in (0, 1, 2):
+        cond = Condition("fingers-glints", occlusions=3, speculars=0.95, round_glints=True,
+                         seed=seed)
+        video, xy, events = make_clip(cond, tmp_path / str(seed), n_frames=50)
+        track, err = _score(video, xy)
+        hidden, _touched = _covered(events, err.shape)
+        assert np.isin(track.status[hidden], (PointStatus.MISSING,
+                                              PointStatus.INTERPOLATED)).all()
+        assert not ((track.status == PointStatus.AUTO) & (err > 3.0)).any()
+        assert review_frames(track)[err.max(axis=1) > 3.0].all()
