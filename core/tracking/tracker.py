@@ -36,6 +36,7 @@ from .qc import QCParams, geometry_problems
 _AUTO, _FLAGGED, _CORRECTED, _MISSING = (int(PointStatus.AUTO), int(PointStatus.FLAGGED),
                                          int(PointStatus.CORRECTED), int(PointStatus.MISSING))
 _NAN = float("nan")
+_NO_CLIP = (False,) * 64         # no marker clipped (the fast path measures no peaks)
 
 
 @dataclass(frozen=True)
@@ -303,7 +304,7 @@ class Tracker:
         limit = q.jump_frac * self.scale
         gmin = self._gmin
         have = [a or b for a, b in zip(measured, bridged)]
-        clipped = self._clipped or [False] * m          # set by _detect only
+        clipped = self._clipped or _NO_CLIP                # set by _detect only
         peaks = self._peaks
         self._clipped = self._peaks = None
         for i in range(m):
@@ -331,17 +332,7 @@ class Tracker:
         ema = self.p.ema
         clean = True
         seen = []                                   # markers whose filter takes this position
-        # how the face moved: the median step of the markers measured here and last frame
-        prev = self.prev_xy
-        steps = [(xy[i][0] - prev[i][0], xy[i][1] - prev[i][1]) for i in range(m)
-                 if measured[i] and age[i] == 0]
-        if len(steps) >= 2:
-            sx = sorted(v[0] for v in steps)
-            sy = sorted(v[1] for v in steps)
-            k = len(steps)
-            face = (0.5 * (sx[(k - 1) // 2] + sx[k // 2]), 0.5 * (sy[(k - 1) // 2] + sy[k // 2]))
-        else:
-            face = (0.0, 0.0)
+        face = self._face_step(xy, measured) if not all(have) else (0.0, 0.0)
         for i in range(m):
             if status[i] == _CORRECTED:
                 kf.reset(i, xy[i], vel=(kf.vx[i], kf.vy[i]))
@@ -401,6 +392,19 @@ class Tracker:
         return StepResult(np.array(xy), np.array(status, dtype=np.int8),
                           np.array(conf, dtype=np.float32), reasons)
 
+    def _face_step(self, xy, measured) -> tuple[float, float]:
+        """How the face moved since the last frame: the median step of the markers measured
+        on both frames (none if fewer than two)."""
+        prev, age = self.prev_xy, self.last_age
+        steps = [(xy[i][0] - prev[i][0], xy[i][1] - prev[i][1]) for i in range(self.m)
+                 if measured[i] and age[i] == 0]
+        k = len(steps)
+        if k < 2:
+            return 0.0, 0.0
+        sx = sorted(v[0] for v in steps)
+        sy = sorted(v[1] for v in steps)
+        return 0.5 * (sx[(k - 1) // 2] + sx[k // 2]), 0.5 * (sy[(k - 1) // 2] + sy[k // 2])
+
     def _credible(self, xy, have, measured, bridged, dist, reasons, status) -> None:
         """Unplace the points whose position is not evidence of the marker (they become missing,
         so they are interpolated and stay in the review queue, and the filter does not follow).
@@ -418,6 +422,8 @@ class Tracker:
           close to that prediction. Anything else (the finger's edge, a partly uncovered
           marker, a lip highlight) is not placed: it stays missing, in the review queue.
         """
+        if not any(reasons):
+            return
         age = self.last_age
         for i in range(self.m):
             r = reasons[i]
