@@ -20,7 +20,9 @@ queue, and tracking time over decoding time of the same files (whole runs, one t
 the targets missed. Median and p99 cover every point (interpolated ones at their filled-in
 position, missing ones as infinite); "(seen)" columns repeat p99 and clean-flagged without the
 points a finger touches (the clip's `covered` events), beside the every-point figures, which
-are the ones judged. docs/tracking.md explains each figure.
+are the ones judged. docs/tracking.md explains each figure. `--combinations` scores harder
+mixtures of the conditions (`COMBINATIONS`: fingers with glints, blur, teeth; over-exposed
+colours), which are no targets but must fail safe (no confident-wrong points).
 """
 from __future__ import annotations
 
@@ -211,8 +213,9 @@ CONDITION_TARGETS = {"median_px": 0.15, "p99_clip_px": 1.0, "queue_recall": 1.0,
 def evaluate_conditions(names: list[str] | None, seeds: int, out_dir: Path,
                         n_frames: int | None = None) -> list[dict]:
     """One row of figures per condition (clips rendered into out_dir)."""
-    from core.demo.conditions import CONDITIONS, make_clip
-    conds = [c for c in CONDITIONS if not names or c.name in names]
+    from core.demo.conditions import COMBINATIONS, CONDITIONS, make_clip
+    conds = ([c for c in CONDITIONS + COMBINATIONS if c.name in names] if names
+             else list(CONDITIONS))
     table = []
     for c in conds:
         rows, dec, refused = [], 0.0, []
@@ -305,9 +308,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--conditions", nargs="*", default=None,
                     help="render and score the test conditions (all, or the named ones)")
+    ap.add_argument("--combinations", action="store_true",
+                    help="render and score the combinations of conditions (fingers with "
+                         "glints, blur, teeth; over-exposed colours) instead")
     ap.add_argument("--seeds", type=int, default=2, help="clips per condition")
     ap.add_argument("--frames", type=int, default=None, help="frames per clip (default: whole)")
     a = ap.parse_args(argv)
+    if a.combinations:
+        from core.demo.conditions import COMBINATIONS
+        a.conditions = [c.name for c in COMBINATIONS]
     if a.conditions is not None:
         import tempfile
         with tempfile.TemporaryDirectory(prefix="vl-conditions-") as tmp:

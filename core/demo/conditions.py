@@ -73,6 +73,21 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition("round-glints", speculars=0.95, round_glints=True),
 )
 
+COMBINATIONS: tuple[Condition, ...] = (
+    Condition("fingers+glints", occlusions=3, speculars=0.95, round_glints=True),
+    Condition("fingers+gain1.3", occlusions=3, gain=1.3),
+    Condition("fingers+360", occlusions=3, size=(640, 360)),
+    Condition("fingers+teeth", occlusions=3, open_wide=9.0, teeth=(235, 240, 242)),
+    Condition("fingers+dim", occlusions=3, gain=0.6, flicker=0.05),
+    Condition("fingers+blur", occlusions=3, motion_blur=4.0, head_motion=3.0),
+    Condition("teeth+gain1.35", open_wide=9.0, teeth=(235, 240, 242), gain=1.35),
+    Condition("dark+gain1.35", skin=(62, 88, 120), lip=(60, 62, 110), gain=1.35),
+    Condition("pale+gain1.3", skin=(178, 200, 236), lip=(70, 60, 200), gain=1.3),
+    Condition("fingers5", occlusions=5),
+)
+"""Harder mixtures of the conditions (fingers with glints, blur, teeth; over-exposed colours):
+not targets, a check that the tracker fails safe (`eval_tracking.py --combinations`)."""
+
 
 class _ConditionPainter(_Painter):
     """The demo painter with a condition's colours, teeth, highlights, gain and blur."""
