@@ -1,7 +1,8 @@
 """Boundary error, by phone class, and confidence AUC of the automatic aligner; speed per recording.
 
 Usage: python benchmarks/eval_alignment.py [--corpus DIR] [--realdata DIR] [--n N] [--no-refine]
-                                           [--fit-confidence] [--json] [-v]
+                                           [--fit-confidence [--write-model PATH]] [--landmarks]
+                                           [--json] [-v]
 
 Data (each skipped when absent; the aligner gets only the audio and the text):
 - `--corpus`: a corpus-format folder (corpus.json texts, `<id>.TextGrid` phones): by default
@@ -14,6 +15,11 @@ Phones are paired by edit distance (core.alignment.score); a boundary's class co
 reference labels either side (stop release, fricative onset, vowel–vowel, nasal, other). The AUC
 is that of (1 − confidence of the phone starting at the boundary) for errors over 20 ms.
 `--no-refine` gives the aligner without the change-point pass (the figures before it).
+`--fit-confidence` fits the per-phone confidence model (logistic regression, core.alignment.
+confidence) on the first data set and reports its AUC there cross-validated by utterance and on
+every other data set held out; `--write-model` stores it (resources/alignment/confidence.json is
+written so). `--landmarks` measures, without the aligner, where the acoustic landmarks (energy
+steps) sit relative to each data set's reference boundaries: the labelling convention.
 `--witness` adds the video witness on the corpus: bilabial boundaries before and after snapping
 to the lips of `<id>.markers.csv` (video rate).
 Speed: seconds of audio aligned per second (decoding, refinement, confidence), wall clock and
@@ -199,23 +205,108 @@ def _print(name: str, s: dict) -> None:
               f"{100 * v['within_20ms']:5.1f} %  bias {v['bias_ms']:+5.1f} ms")
 
 
-def fit_confidence(res: Result) -> None:
-    """Fit the logistic confidence model on these boundaries and print its constants."""
-    from sklearn.linear_model import LogisticRegression
+MODEL_FEATURES = ["log_peak", "local", "contrast", "gain", "sharp", "moved", "score_min",
+                  "score_rel", "score_diff", "short", "log_dur_right", "log_dur_left", "agree",
+                  "energy_step", "z_left", "z_right", "z_min", "z_abs", "spread",
+                  "spread_low_high", "low_step", "high_step", "off_low", "off_high", "off_flux",
+                  "off_median"]
+"""The confidence model's features (core.alignment.confidence.RAW_FEATURES and DERIVED names)."""
+CV_FOLDS = 5
 
-    rows, ys = [], []
-    for hyp, report, pairs, errors in res.features:
+
+def boundary_rows(res: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Raw confidence features of every scored boundary, whether it is > 20 ms off, and the index
+    of its utterance (rows of the phone that starts at the boundary; phone 0 takes phone 1's)."""
+    rows, ys, groups = [], [], []
+    for u, (hyp, report, pairs, errors) in enumerate(res.features):
         for (i, j), e in zip(pairs, errors):
-            if j > 0:
-                rows.append(report.features[j])
+            jj = j if j > 0 else 1
+            if jj < len(report.features):
+                rows.append(report.features[jj])
                 ys.append(abs(e) * 1000 > 20.0)
-    X, y = np.asarray(rows), np.asarray(ys)
-    mean, scale = X.mean(0), X.std(0) + 1e-9
-    lr = LogisticRegression().fit((X - mean) / scale, y)
-    print("_MEAN =", np.round(mean, 3).tolist())
-    print("_SCALE =", np.round(scale, 3).tolist())
-    print("_COEF =", np.round(lr.coef_[0], 3).tolist())
-    print("_INTERCEPT =", round(float(lr.intercept_[0]), 3))
+                groups.append(u)
+    from core.alignment.confidence import RAW_FEATURES
+    return (np.asarray(rows).reshape(-1, len(RAW_FEATURES)), np.asarray(ys, bool),
+            np.asarray(groups, int))
+
+
+def fit_confidence(data: dict[str, tuple], train: str, write: str | None = None) -> dict:
+    """Fit the confidence model on `train` (utterance-grouped cross-validation AUC there), apply
+    it to the other data sets (held-out AUC), and write it as JSON when `write` is given."""
+    from core.alignment.confidence import ConfidenceModel
+
+    X, y, g = data[train]
+    cv = np.zeros(len(y))
+    for k in range(CV_FOLDS):
+        test = g % CV_FOLDS == k
+        if test.any() and (~test).any():
+            m = ConfidenceModel.fit(X[~test], y[~test], MODEL_FEATURES)
+            cv[test] = m.error_probability(X[test])
+    out = {f"{train} (cross-validated by utterance, {CV_FOLDS} folds)": auc(cv, y)}
+    model = ConfidenceModel.fit(X, y, MODEL_FEATURES)
+    for name, (Xo, yo, _) in data.items():
+        if name != train and len(yo):
+            out[f"{name} (held out)"] = auc(model.error_probability(Xo), yo)
+    out = {k: round(float(v), 3) for k, v in out.items()}
+    for k, v in out.items():
+        print(f"confidence AUC, fitted on {train}: {k}: {v:.3f}")
+    if write:
+        model.meta = {"fitted_on": f"{train}: {len(y)} boundaries, {int(y.sum())} over 20 ms",
+                      "auc_of_error_probability_for_errors_over_20ms": out,
+                      "learner": "sklearn LogisticRegression(C=1.0), standardised features"}
+        Path(write).write_text(json.dumps(model.to_json(), indent=1) + "\n", encoding="utf-8")
+        print("wrote", write)
+    return out
+
+
+LANDMARK_KINDS = {
+    "sil -> speech, overall energy rise": ("sil", "speech", slice(None), +1),
+    "speech -> sil, overall energy fall": ("speech", "sil", slice(None), -1),
+    "vowel -> fricative, high-band rise": ("vowel", "fricative", (17, 24), +1),
+    "fricative -> vowel, high-band fall": ("fricative", "vowel", (17, 24), -1),
+    "stop -> vowel, low-band rise (voicing)": ("stop", "vowel", (0, 4), +1),
+    "vowel -> stop, overall energy fall": ("vowel", "stop", slice(None), -1),
+}
+
+
+def landmark_offsets(items: list[Item]) -> dict:
+    """Where the acoustic landmark sits relative to the reference boundaries, per kind of
+    boundary: the steepest step of the reference-locked mean band energy within ±40 ms (ms,
+    positive = the landmark comes after the reference boundary). No aligner involved."""
+    from core.alignment.refine import log_mel
+    inv = _inventory()
+
+    def kind(lab):
+        if lab == "sil":
+            return "sil"
+        for a in ("vowel", "fricative", "stop"):
+            try:
+                if inv.has(lab, a):
+                    return a
+            except Exception:
+                pass
+        return "speech-other"
+    acc: dict[str, list] = {k: [] for k in LANDMARK_KINDS}
+    for it in items:
+        ref = it.reference()
+        mel = log_mel(it.samples())
+        for i in range(1, len(ref.phones)):
+            kl, kr = kind(ref.phones[i - 1].label), kind(ref.phones[i].label)
+            c = int(round(ref.phones[i].start * 1000))
+            if c < 40 or c + 41 > len(mel):
+                continue
+            for name, (l, r, bands, _) in LANDMARK_KINDS.items():
+                if (l == kl or (l == "speech" and kl != "sil")) and \
+                        (r == kr or (r == "speech" and kr != "sil")):
+                    sl = bands if isinstance(bands, slice) else slice(*bands)
+                    e = np.logaddexp.reduce(mel[c - 40:c + 41, sl], axis=1)
+                    acc[name].append(e - e.mean())
+    out = {}
+    for name, v in acc.items():
+        if len(v) >= 3:
+            d = np.gradient(np.mean(v, axis=0)) * LANDMARK_KINDS[name][3]
+            out[name] = {"n": len(v), "landmark_ms": int(np.argmax(d)) - 40}
+    return out
 
 
 def witness(folder: Path, n: int | None = None, options: AlignOptions | None = None) -> dict:
@@ -275,7 +366,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n", type=int, default=None, help="only the first N corpus utterances")
     ap.add_argument("--no-refine", action="store_true", help="without the spectral-change pass")
     ap.add_argument("--fit-confidence", action="store_true",
-                    help="fit the confidence model on the corpus and print its constants")
+                    help="fit the confidence model on the corpus (first data set) and print its "
+                         "cross-validated and held-out AUC")
+    ap.add_argument("--write-model", default=None, metavar="PATH",
+                    help="with --fit-confidence: write the fitted model as JSON (the shipped one "
+                         "is resources/alignment/confidence.json)")
+    ap.add_argument("--landmarks", action="store_true",
+                    help="also print where acoustic landmarks sit relative to each data set's "
+                         "reference boundaries (no aligner)")
     ap.add_argument("--witness", action="store_true",
                     help="also measure the video witness on the corpus (needs <id>.markers.csv)")
     ap.add_argument("--json", action="store_true", help="print the summaries as JSON")
@@ -293,13 +391,21 @@ def main(argv: list[str] | None = None) -> int:
     if rd and (rd / "haskins_ieee_examples").is_dir():
         runs.append(("Haskins IEEE (2 speakers)", haskins_items(rd / "haskins_ieee_examples")))
     results = {}
+    rows = {}
     for name, items in runs:
         res = evaluate(items, opt, args.verbose, keep_features=args.fit_confidence)
         results[name] = summary(res)
         if not args.json:
             _print(name, results[name])
-        if args.fit_confidence and name == runs[0][0]:
-            fit_confidence(res)
+        if args.fit_confidence:
+            rows[name] = boundary_rows(res)
+        if args.landmarks:
+            results[name]["landmarks"] = landmark_offsets(items)
+            if not args.json:
+                for k, v in results[name]["landmarks"].items():
+                    print(f"    landmark {k:40s} n {v['n']:4d}  at {v['landmark_ms']:+d} ms")
+    if args.fit_confidence and rows:
+        results["confidence_fit"] = fit_confidence(rows, runs[0][0], args.write_model)
     if args.witness and args.corpus:
         results["witness"] = witness(Path(args.corpus), args.n, opt)
         if not args.json:

@@ -8,8 +8,15 @@ two-segment change point), never closer than `min_gap` to a neighbouring boundar
 after a stop or affricate keep the aligner's time: there the burst and the voicing onset compete
 and the change point measured worse. Measured on vtl-speaker-a and the emuR hand labels alike
 (benchmarks/eval_alignment.py): a spectral-flux peak picker and a 5 ms frame shift were tried
-too and measured worse on one of the two. The spectral change D(t) = RMS over bands of
-log S(t + 10 ms) − log S(t − 10 ms) at the chosen time gives the evidence the confidence reads.
+too and measured worse on one of the two, and so did class-specific landmark detectors (voicing
+onset after a stop, high-band rise at a fricative onset, energy fall at a closure; see
+docs/alignment.md): the two corpora put those boundaries at different landmarks.
+
+The evidence the confidence reads (`Evidence`): the spectral change D(t) = RMS over bands of
+log S(t + 10 ms) − log S(t − 10 ms) at the chosen time, the change point's fit, and where four
+acoustic landmark detectors put the boundary within ±25 ms (the steepest low-band (voicing),
+high-band (frication) and overall energy step, and the peak of D): when they scatter, the
+boundary is ambiguous and more often off.
 """
 from __future__ import annotations
 
@@ -23,6 +30,11 @@ HOP_S = 0.001            # analysis step
 WIN_S = 0.025            # analysis window
 N_BANDS = 24
 CHANGE_HALF_S = 0.010    # D(t) compares the spectra 10 ms before and after t
+STEP_HALF_S = 0.005      # band-energy steps compare 5 ms after and before t
+LANDMARK_S = 0.025       # landmark detectors look ±25 ms around the boundary
+AGREE_S = 0.020          # ... and the overall energy step ±20 ms for `agree`
+LOW_BANDS = slice(0, 4)      # mel bands 0-3: below ~400 Hz (voicing)
+HIGH_BANDS = slice(17, 24)   # mel bands 17-23: above ~3.5 kHz (frication)
 
 
 @dataclass(frozen=True)
@@ -45,6 +57,16 @@ class Evidence:
     moved: float = 0.0        # |refined − aligner| (s)
     gain: float = 0.0         # share of the spectral variance the split explains
     sharp: float = 0.0        # how much worse the split is 8 ms either side (share)
+    energy_step: float = 0.0  # |overall log-energy step| at the chosen time
+    agree: float = 0.0        # ms from the steepest overall energy step within ±20 ms
+    spread: float = 0.0       # ms between the earliest and latest of the landmarks and the time
+    spread_low_high: float = 0.0   # ms between the low-band and high-band landmarks
+    low_step: float = 0.0     # steepest |low-band log-energy step| within ±25 ms
+    high_step: float = 0.0    # steepest |high-band log-energy step| within ±25 ms
+    off_low: float = 0.0      # ms from the low-band (voicing) landmark
+    off_high: float = 0.0     # ms from the high-band (frication) landmark
+    off_flux: float = 0.0     # ms from the peak of D within ±25 ms
+    off_median: float = 0.0   # median ms from the four landmarks
 
 
 def _mel_bank(sr: int, nfft: int) -> np.ndarray:
@@ -83,6 +105,45 @@ def spectral_change(mel: np.ndarray) -> np.ndarray:
     return out
 
 
+def band_steps(mel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Low-band, high-band and overall log-energy steps (5 ms after − 5 ms before) per frame."""
+    h = int(round(STEP_HALF_S / HOP_S))
+
+    def step(sl):
+        e = np.logaddexp.reduce(mel[:, sl], axis=1) if len(mel) else np.zeros(0)
+        d = np.zeros(len(e))
+        if len(e) > 2 * h:
+            d[h:-h] = e[2 * h:] - e[:-2 * h]
+        return d
+    return step(LOW_BANDS), step(HIGH_BANDS), step(slice(None))
+
+
+def _landmarks(ev: "Evidence", kk: int, steps, D: np.ndarray) -> None:
+    """Fill the landmark fields of `ev` for a boundary at frame kk."""
+    dl, dh, da = steps
+    n = len(da)
+    if not n:
+        return
+    kk = min(max(kk, 0), n - 1)
+    ev.energy_step = float(abs(da[kk]))
+    r = int(round(AGREE_S / HOP_S))
+    lo, hi = max(kk - r, 0), min(kk + r + 1, n)
+    ev.agree = float(abs(kk - (lo + int(np.argmax(np.abs(da[lo:hi])))))) * HOP_S * 1000
+    r = int(round(LANDMARK_S / HOP_S))
+    lo, hi = max(kk - r, 0), min(kk + r + 1, n)
+    t_low, t_high, t_all = (lo + int(np.argmax(np.abs(d[lo:hi]))) for d in steps)
+    t_flux = lo + int(np.argmax(D[lo:hi]))
+    ts = np.array([t_low, t_high, t_all, t_flux])
+    ms = HOP_S * 1000
+    ev.spread = float(max(ts.max(), kk) - min(ts.min(), kk)) * ms
+    ev.spread_low_high = float(abs(t_low - t_high)) * ms
+    ev.low_step = float(np.max(np.abs(dl[lo:hi])))
+    ev.high_step = float(np.max(np.abs(dh[lo:hi])))
+    ev.off_low, ev.off_high = abs(t_low - kk) * ms, abs(t_high - kk) * ms
+    ev.off_flux = abs(t_flux - kk) * ms
+    ev.off_median = float(np.median(np.abs(ts - kk))) * ms
+
+
 def _keeps_aligner_time(left: str, inventory) -> bool:
     try:
         return inventory.has(left, "stop") or inventory.has(left, "affricate")
@@ -101,6 +162,7 @@ def refine_phones(phones: list[Interval], samples: np.ndarray, sr: int = 16000,
     inv = _default_inventory()
     mel = log_mel(samples, sr)
     D = spectral_change(mel)
+    steps = band_steps(mel)
     mean_d = float(np.mean(D)) + 1e-9
     out = [Interval(iv.start, iv.end, iv.label) for iv in phones]
     ev = [Evidence() for _ in out]
@@ -129,6 +191,7 @@ def refine_phones(phones: list[Interval], samples: np.ndarray, sr: int = 16000,
         ev[j] = Evidence(peak=float(D[kk]) / mean_d if len(D) else 0.0,
                          local=float(D[kk] / (seg.max() + 1e-9)) if len(D) else 0.0,
                          contrast=contrast, moved=abs(k - c) * HOP_S, gain=gain, sharp=sharp)
+        _landmarks(ev[j], kk, steps, D)
         if k != c:
             t_new = round(k * HOP_S, 6)
             moved[round(b, 6)] = t_new
