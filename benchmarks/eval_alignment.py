@@ -17,7 +17,7 @@ is that of (1 − confidence of the phone starting at the boundary) for errors o
 `--no-refine` gives the aligner without the change-point pass (the figures before it).
 `--fit-confidence` fits the per-phone confidence model (logistic regression, core.alignment.
 confidence) on the first data set and reports its AUC there cross-validated by utterance and on
-every other data set held out; `--write-model` stores it (resources/alignment/confidence.json is
+every other data set held out (then the same fitted on the second data set); `--write-model` stores it (resources/alignment/confidence.json is
 written so). `--landmarks` measures, without the aligner, where the acoustic landmarks (energy
 steps) sit relative to each data set's reference boundaries: the labelling convention.
 `--witness` adds the video witness on the corpus: bilabial boundaries before and after snapping
@@ -406,6 +406,8 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"    landmark {k:40s} n {v['n']:4d}  at {v['landmark_ms']:+d} ms")
     if args.fit_confidence and rows:
         results["confidence_fit"] = fit_confidence(rows, runs[0][0], args.write_model)
+        if len(rows) > 1:   # and the other way round: fitted on the second, applied to the rest
+            results["confidence_fit_reverse"] = fit_confidence(rows, runs[1][0])
     if args.witness and args.corpus:
         results["witness"] = witness(Path(args.corpus), args.n, opt)
         if not args.json:
