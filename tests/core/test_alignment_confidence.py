@@ -7,10 +7,12 @@ import numpy as np
 import pytest
 
 from core.alignment import align_audio, align_samples, load_audio_16k
-from core.alignment.confidence import (DOUBTFUL, TIER_NAME, confidences_of, doubtful_order,
-                                       is_automatic)
+from core.alignment.confidence import (DERIVED, DOUBTFUL, MODEL_PATH, PHONE_CLASSES,
+                                       RAW_FEATURES, TIER_NAME, ConfidenceModel,
+                                       boundary_features, confidences_of, doubtful_order,
+                                       is_automatic, load_model, phone_confidences)
 from core.alignment.edit import move_boundary
-from core.alignment.refine import RefineOptions, move_edges, refine_phones
+from core.alignment.refine import WIN_S, RefineOptions, move_edges, refine_phones
 from core.alignment.score import auc, boundary_errors, pair_phones
 from core.model import Interval
 from core.textgrid_io import read_alignment
@@ -106,3 +108,72 @@ def test_doubtful_phones_worst_first():
     conf = [0.9, 0.2, 0.45, 0.05, 0.3, 0.2, 0.95]
     labels = ["sil", "a", "b", "sil", "c", "d", "e"]
     assert doubtful_order(conf, labels) == [1, 5, 4, 2]
+
+
+def _fricative_signal():
+    """A voiced hum (150 + 450 Hz) until 0.5 s, then high-band noise (a fricative onset)."""
+    from scipy.signal import butter, lfilter
+    rng = np.random.default_rng(1)
+    t = np.arange(16000) / 16000
+    hum = 2000 * np.sin(2 * np.pi * 150 * t) + 300 * np.sin(2 * np.pi * 450 * t)
+    b, a = butter(4, 3500 / 8000, "high")
+    x = hum.copy()
+    x[8000:] = lfilter(b, a, rng.standard_normal(16000))[8000:] * 8000 + 0.2 * hum[8000:]
+    return x.astype(np.int16)
+
+
+@pytest.mark.parametrize("start", [0.492, 0.508])
+def test_refinement_moves_a_boundary_toward_a_fricative_onset_from_either_side(start):
+    x = _fricative_signal()
+    phones = [Interval(0.0, 0.2, "sil"), Interval(0.2, start, "a:"), Interval(start, 1.0, "s")]
+    out, ev, _ = refine_phones(phones, x)
+    assert abs(out[2].start - 0.5) < abs(start - 0.5)          # closer to the change than before
+    assert abs(out[2].start - 0.5) <= WIN_S / 2   # log spectra see the noise's leading edge early
+    assert ev[2].off_high <= 6.0 and ev[2].spread <= 15.0       # the detectors agree there
+
+
+def test_a_boundary_on_a_clear_change_is_more_confident_than_one_in_a_steady_sound():
+    """Landmark agreement and spectral change: a boundary in the middle of a steady hum (nothing
+    marks it) gets a lower confidence than the one on the fricative onset."""
+    x = _fricative_signal()
+    phones = [Interval(0.0, 0.1, "sil"), Interval(0.1, 0.3, "a:"), Interval(0.3, 0.5, "a:"),
+              Interval(0.5, 1.0, "s")]
+    out, ev, _ = refine_phones(phones, x)
+    assert ev[2].spread > ev[3].spread and ev[2].peak < ev[3].peak
+    conf = phone_confidences(boundary_features(out, ev, [-10.0] * len(out)))
+    assert conf[2] < conf[3]
+
+
+def test_the_shipped_confidence_model_is_json_and_names_its_held_out_auc(tmp_path):
+    model = load_model()
+    assert MODEL_PATH.suffix == ".json" and model.features
+    assert set(model.features) <= set(RAW_FEATURES) | set(DERIVED)
+    aucs = model.meta["auc_of_error_probability_for_errors_over_20ms"]
+    assert any("held out" in k for k in aucs) and any("cross-validated" in k for k in aucs)
+    rows = np.random.default_rng(0).normal(size=(20, len(RAW_FEATURES)))
+    rows[:, RAW_FEATURES.index("class_left")] = 1
+    rows[:, RAW_FEATURES.index("class_right")] = 3
+    p = model.error_probability(rows)
+    assert p.shape == (20,) and np.all((p > 0) & (p < 1))
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(model.to_json()))
+    again = ConfidenceModel.from_json(json.loads(path.read_text()))
+    assert np.allclose(again.error_probability(rows), p, atol=1e-5)
+    bad = model.to_json()
+    bad["coef"] = bad["coef"][:-1]
+    with pytest.raises(ValueError):
+        ConfidenceModel.from_json(bad)
+
+
+def test_fitting_the_model_learns_which_boundaries_are_off():
+    """The learner ranks held-out rows by the feature that marks the errors."""
+    rng = np.random.default_rng(2)
+    n = 600
+    rows = rng.normal(size=(n, len(RAW_FEATURES)))
+    rows[:, RAW_FEATURES.index("class_left")] = rng.integers(0, 6, n)
+    rows[:, RAW_FEATURES.index("class_right")] = rng.integers(0, 6, n)
+    spread = RAW_FEATURES.index("spread")
+    is_error = rows[:, spread] + 0.5 * rng.normal(size=n) > 1.0
+    m = ConfidenceModel.fit(rows[:400], is_error[:400], ["spread", "local", "z_min"])
+    assert auc(m.error_probability(rows[400:]), is_error[400:]) > 0.9
+    assert m.coef[0] > 0 and set(m.duration_priors) == set(PHONE_CLASSES)
