@@ -34,7 +34,9 @@ from .refine import Evidence
 
 TIER_NAME = "phone-confidence"
 DOUBTFUL = 0.8
-"""Phones below this confidence are "doubtful" (coloured and stepped through in the workspace)."""
+"""Phones below this confidence are "doubtful" (coloured and stepped through in the workspace):
+with the shipped model about a fifth of the phones on vtl-speaker-a and a third on emuR, whose
+starts are more than 20 ms off 37 % of the time against 6-8 % for the rest."""
 
 MISMATCH_SCORE = -34.0
 """Mean pocketsphinx score per frame below which the transcript does not fit the audio (matching
