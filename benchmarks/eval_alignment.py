@@ -10,7 +10,8 @@ Data (each skipped when absent; the aligner gets only the audio and the text):
 - `--realdata`: ../shared/realdata: the emuR `ae` demo (hand-corrected `Phonetic` tier, SAMPA),
   MOCHA-TIMIT fsew0_001 (`.lab` phones), the two Haskins IEEE sentences (phones in the .mat).
   MOCHA's and Haskins' phones are the corpora's own labels (automatic alignment, corrected by
-  the corpus makers where they were), so they are a second opinion rather than ground truth.
+  the corpus makers where they were), so they are a second opinion rather than ground truth;
+  and the XRMB JW11 "sa sa ..." task (`.lab` phones of XRMBtools).
 Phones are paired by edit distance (core.alignment.score); a boundary's class comes from the
 reference labels either side (stop release, fricative onset, vowel–vowel, nasal, other). The AUC
 is that of (1 − confidence of the phone starting at the boundary) for errors over 20 ms.
@@ -101,6 +102,14 @@ def haskins_items(folder: Path) -> list[Item]:
     return [Item(p.stem, lambda p=p: audio(p), "The birch canoe slid on the smooth planks.",
                  lambda p=p: read_haskins(p).utterance.alignment)
             for p in sorted(folder.glob("*.mat"))]
+
+
+def xrmb_items(folder: Path) -> list[Item]:
+    """X-ray Microbeam JW11 tp005: nine "sa" syllables, with the XRMBtools phone labels."""
+    from core.importers.xrmb import read_xrmb
+    return [Item("jw11_tp005", lambda: load_audio_16k(folder / "jw11_tp005.wav"),
+                 " ".join(["sa"] * 9),
+                 lambda: read_xrmb(folder / "jw11_tp005.txy").utterance.alignment)]
 
 
 def _inventory():
@@ -390,6 +399,8 @@ def main(argv: list[str] | None = None) -> int:
         runs.append(("MOCHA fsew0_001 (.lab)", mocha_items(rd / "mocha_timit_fsew0_001")))
     if rd and (rd / "haskins_ieee_examples").is_dir():
         runs.append(("Haskins IEEE (2 speakers)", haskins_items(rd / "haskins_ieee_examples")))
+    if rd and (rd / "xrmb_jw11_tp005" / "jw11_tp005.lab").is_file():
+        runs.append(("XRMB jw11_tp005 (sa sa ..)", xrmb_items(rd / "xrmb_jw11_tp005")))
     results = {}
     rows = {}
     for name, items in runs:

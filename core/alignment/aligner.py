@@ -199,7 +199,12 @@ def missing_words(transcript: str, pronunciations: dict[str, str] | None = None)
 
 
 def _run(dec, raw: bytes, words: list[str]):
-    """Both passes; the alignment tree, or None when the word pass found no path."""
+    """Both passes; the alignment tree, or None when the word pass found no path.
+
+    The feature computation is reset first: pocketsphinx carries its cepstral mean over from the
+    last utterance, so a reused decoder aligned the same audio differently depending on what it
+    had aligned before (by up to 17 ms at the first boundary)."""
+    dec.reinit_feat()
     dec.set_align_text(" ".join(words))
     dec.start_utt()
     dec.process_raw(raw, no_search=False, full_utt=True)

@@ -1,8 +1,8 @@
 """Second pass over the aligner's boundaries: move each to the best local change point.
 
 Pocketsphinx places boundaries on a 10 ms frame grid. This pass computes a log-mel spectrum
-(16 ms window) every 1 ms and, for each boundary b, takes the `context` (40 ms) of audio either
-side (inside the two phones) and the split t within ±`window` (10 ms) of b that best divides it into two
+(25 ms window) every 1 ms and, for each boundary b, takes the `context` (40 ms) of audio either
+side (inside the two phones) and the split t within ±`window` (15 ms) of b that best divides it into two
 spectrally steady parts (least squared deviation of each part from its mean spectrum: a
 two-segment change point), never closer than `min_gap` to a neighbouring boundary. Boundaries
 after a stop or affricate keep the aligner's time: there the burst and the voicing onset compete
@@ -10,10 +10,11 @@ and the change point measured worse. Measured on vtl-speaker-a and the emuR hand
 (benchmarks/eval_alignment.py): a spectral-flux peak picker and a 5 ms frame shift were tried
 too and measured worse on one of the two, and so did class-specific landmark detectors (voicing
 onset after a stop, high-band rise at a fricative onset, energy fall at a closure; see
-docs/alignment.md): the two corpora put those boundaries at different landmarks.
+docs/alignment.md): the two corpora put those boundaries at different landmarks. A 16 ms window
+with a ±10 ms search helped vtl-speaker-a and lost fricative onsets on the real recordings.
 
 The evidence the confidence reads (`Evidence`): the spectral change D(t) = RMS over bands of
-log S(t + 10 ms) − log S(t − 10 ms) (25 ms windows) at the chosen time, the change point's fit, and where four
+log S(t + 10 ms) − log S(t − 10 ms) at the chosen time, the change point's fit, and where four
 acoustic landmark detectors put the boundary within ±25 ms (the steepest low-band (voicing),
 high-band (frication) and overall energy step, and the peak of D): when they scatter, the
 boundary is ambiguous and more often off.
@@ -27,8 +28,7 @@ import numpy as np
 from ..model import SILENCE, Interval
 
 HOP_S = 0.001            # analysis step
-WIN_S = 0.016            # change-point analysis window (25 ms smeared the changes: measured worse)
-EVIDENCE_WIN_S = 0.025   # analysis window of the evidence (D, contrast, landmarks)
+WIN_S = 0.025            # analysis window
 N_BANDS = 24
 CHANGE_HALF_S = 0.010    # D(t) compares the spectra 10 ms before and after t
 STEP_HALF_S = 0.005      # band-energy steps compare 5 ms after and before t
@@ -43,7 +43,7 @@ class RefineOptions:
     """Settings of the refinement pass (defaults measured on two corpora; see the module doc)."""
 
     enabled: bool = True
-    window: float = 0.010     # search ±window around the aligner's boundary (s)
+    window: float = 0.015     # search ±window around the aligner's boundary (s)
     context: float = 0.040    # audio either side that the two parts are fitted to (s)
     min_gap: float = 0.010    # keep every phone at least this long (s)
 
@@ -163,9 +163,8 @@ def refine_phones(phones: list[Interval], samples: np.ndarray, sr: int = 16000,
     opt = options or RefineOptions()
     inv = _default_inventory()
     mel = log_mel(samples, sr)
-    mel_e = log_mel(samples, sr, EVIDENCE_WIN_S)
-    D = spectral_change(mel_e)
-    steps = band_steps(mel_e)
+    D = spectral_change(mel)
+    steps = band_steps(mel)
     mean_d = float(np.mean(D)) + 1e-9
     out = [Interval(iv.start, iv.end, iv.label) for iv in phones]
     ev = [Evidence() for _ in out]
@@ -187,8 +186,8 @@ def refine_phones(phones: list[Interval], samples: np.ndarray, sr: int = 16000,
                                            None if refine else c)
         kk = min(max(k, 0), len(D) - 1) if len(D) else 0
         seg = D[max(kk - 40, 0):kk + 41] if len(D) else np.zeros(1)
-        left = mel_e[max(kk - 30, 0):max(kk - 5, 1)]
-        right = mel_e[kk + 5:kk + 30]
+        left = mel[max(kk - 30, 0):max(kk - 5, 1)]
+        right = mel[kk + 5:kk + 30]
         contrast = float(np.sqrt(np.mean((left.mean(0) - right.mean(0)) ** 2))) \
             if len(left) and len(right) else 0.0
         ev[j] = Evidence(peak=float(D[kk]) / mean_d if len(D) else 0.0,

@@ -122,3 +122,20 @@ def test_align_project_skips_bad_recordings_and_keeps_the_project(tmp_path):
         assert "missing" in out["failed"]["r2"] or "not found" in out["failed"]["r2"]
         assert "zorblaxian" in out["failed"]["r3"]
         assert all(p.load_alignment(r) is None for r in ("r1", "r2", "r3"))
+
+
+def test_an_alignment_does_not_depend_on_what_was_aligned_before():
+    """Pocketsphinx keeps its cepstral mean between utterances; the aligner resets it, so the
+    same audio aligns the same whatever the decoder aligned before (batch order, GUI re-runs).
+    Without the reset a muffled recording in between moved a boundary by 17 ms."""
+    from scipy.signal import lfilter
+
+    folder = shared_path("corpus", "vtl-speaker-a")
+    utts = json.loads((folder / "corpus.json").read_text())["utterances"][1:4]
+    previous, first, other = (load_audio_16k(folder / f"{u['id']}.wav") for u in utts)
+    align_samples(previous, utts[0]["text"])
+    before, _ = align_samples(first, utts[1]["text"])
+    muffled = lfilter([0.2] * 5, [1.0], other.astype(float)).astype(np.int16)
+    align_samples(muffled, utts[2]["text"])
+    after, _ = align_samples(first, utts[1]["text"])
+    assert [(p.start, p.label) for p in after.phones] == [(p.start, p.label) for p in before.phones]
