@@ -122,13 +122,15 @@ def _fricative_signal():
     return x.astype(np.int16)
 
 
-@pytest.mark.parametrize("start", [0.492, 0.508])
+@pytest.mark.parametrize("start", [0.480, 0.512])
 def test_refinement_moves_a_boundary_toward_a_fricative_onset_from_either_side(start):
+    """The onset is at 0.5 s. The log spectrum sees the noise as soon as the leading edge of the
+    25 ms window reaches it, so the change point lands up to half a window early, never late."""
     x = _fricative_signal()
     phones = [Interval(0.0, 0.2, "sil"), Interval(0.2, start, "a:"), Interval(start, 1.0, "s")]
     out, ev, _ = refine_phones(phones, x)
     assert abs(out[2].start - 0.5) < abs(start - 0.5)          # closer to the change than before
-    assert abs(out[2].start - 0.5) <= WIN_S / 2   # log spectra see the noise's leading edge early
+    assert 0.5 - WIN_S / 2 <= out[2].start <= 0.5
     assert ev[2].off_high <= 6.0 and ev[2].spread <= 15.0       # the detectors agree there
 
 
