@@ -71,6 +71,18 @@ def test_a_wrong_transcript_gets_low_confidence_everywhere_and_a_warning():
     assert max(confidences_of(al)) <= 0.1
 
 
+def test_the_model_alone_doubts_a_wrong_transcript():
+    """Before the mismatch cap, the learned confidence is already lower for every kind of phone
+    when the transcript is another sentence (poor acoustic fit, scattered landmarks)."""
+    wav, right, _ = _vtl("A_s1_0001")
+    _, good = align_audio(wav, right)
+    _, bad = align_audio(wav, "Could you move your bike away from the door?")
+    c_good = np.asarray(phone_confidences(good.features))
+    c_bad = np.asarray(phone_confidences(bad.features))
+    assert np.mean(c_bad) < np.mean(c_good) - 0.1
+    assert np.mean(c_bad < DOUBTFUL) > 2 * np.mean(c_good < DOUBTFUL)
+
+
 def test_audio_far_longer_than_the_transcript_is_reported():
     wav, text, _ = _vtl("A_s1_0000")
     x = load_audio_16k(wav)
