@@ -29,6 +29,7 @@ process CPU time (the latter is what one core gives on a loaded machine), one th
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -374,6 +375,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="../shared/realdata ('' to skip)")
     ap.add_argument("--n", type=int, default=None, help="only the first N corpus utterances")
     ap.add_argument("--no-refine", action="store_true", help="without the spectral-change pass")
+    ap.add_argument("--frame-rate", type=int, default=None,
+                    help="pocketsphinx frames per second (default: AlignOptions' default)")
     ap.add_argument("--fit-confidence", action="store_true",
                     help="fit the confidence model on the corpus (first data set) and print its "
                          "cross-validated and held-out AUC")
@@ -389,6 +392,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-v", "--verbose", action="store_true", help="one line per utterance")
     args = ap.parse_args(argv)
     opt = AlignOptions(refine=RefineOptions(enabled=not args.no_refine))
+    if args.frame_rate:
+        opt = dataclasses.replace(opt, frame_rate=args.frame_rate)
     runs: list[tuple[str, list[Item]]] = []
     if args.corpus and (Path(args.corpus) / "corpus.json").is_file():
         runs.append((Path(args.corpus).name, corpus_items(Path(args.corpus), args.n)))

@@ -8,6 +8,9 @@ loses the grammar (search beam too narrow for the recording) it is repeated once
 Times: pocketsphinx numbers 10 ms frames from the first sample; a segment starting at frame k is
 reported at k × 10 ms plus `AlignOptions.frame_offset` (0 by default: the frame-start
 convention, which measured best on the ground-truthed corpus; see benchmarks/eval_alignment.py).
+`AlignOptions.frame_rate` 200 (5 ms frames) runs with the bundled model but measured worse on
+four of five data sets and 25 % slower (docs/alignment.md). The feature state is reset before
+every recording, so an alignment does not depend on what the decoder aligned before.
 A second pass (`refine.py`) moves each boundary to the nearest strong spectral change, and every
 phone gets a confidence (`confidence.py`), written as the `phone-confidence` tier.
 """
@@ -40,6 +43,7 @@ class AlignOptions:
     """Tunable aligner settings (defaults are the measured best; see the module docstring)."""
 
     frame_offset: float = 0.0        # seconds added to every pocketsphinx frame time
+    frame_rate: int = 100            # pocketsphinx frames per second (its -frate)
     retry_wide_beams: bool = True    # repeat a failed word pass with WIDE_BEAMS
     silprob: float | None = None     # pause insertion probability (None: the model's default)
     refine: RefineOptions = field(default_factory=RefineOptions)   # the spectral-change pass
@@ -151,11 +155,12 @@ def read_pronunciations(path: str | Path) -> dict[str, str]:
 _local = threading.local()
 
 
-def _decoder(pronunciations: dict[str, str] | None, wide: bool, silprob: float | None):
+def _decoder(pronunciations: dict[str, str] | None, wide: bool, silprob: float | None,
+             frame_rate: int = 100):
     """A pocketsphinx decoder for these settings, reused within a thread (loading takes ~0.1 s)."""
     from pocketsphinx import Decoder
 
-    key = (tuple(sorted((pronunciations or {}).items())), wide, silprob)
+    key = (tuple(sorted((pronunciations or {}).items())), wide, silprob, int(frame_rate))
     cache = getattr(_local, "decoders", None)
     if cache is None:
         cache = _local.decoders = {}
@@ -164,6 +169,8 @@ def _decoder(pronunciations: dict[str, str] | None, wide: bool, silprob: float |
         kw = dict(WIDE_BEAMS) if wide else {}
         if silprob is not None:
             kw["silprob"] = float(silprob)
+        if int(frame_rate) != 100:
+            kw["frate"] = int(frame_rate)
         dec = Decoder(lm=None, bestpath=False, loglevel="FATAL", **kw)
         for w, pron in (pronunciations or {}).items():
             _add_pronunciation(dec, w, pron)
@@ -247,10 +254,10 @@ def align_samples(samples: np.ndarray, transcript: str, pronunciations: dict[str
     raw = np.ascontiguousarray(samples, dtype=np.int16).tobytes()
     result = None
     try:
-        result = _run(_decoder(pronunciations, False, opt.silprob), raw, words)
+        result = _run(_decoder(pronunciations, False, opt.silprob, opt.frame_rate), raw, words)
         if result is None and opt.retry_wide_beams:
             job.step(1, 3, "word alignment (wide beams)")
-            result = _run(_decoder(pronunciations, True, opt.silprob), raw, words)
+            result = _run(_decoder(pronunciations, True, opt.silprob, opt.frame_rate), raw, words)
             if result is not None:
                 report.warnings.append("the default search beams lost the transcript; "
                                        "aligned with wide beams")
@@ -261,7 +268,7 @@ def align_samples(samples: np.ndarray, transcript: str, pronunciations: dict[str
         raise BadInput("the aligner found no alignment of the transcript to the audio",
                        file=source, hint="check that the transcript matches the audio")
     job.step(2, 3, "refining boundaries")
-    phones, word_iv, scored = _tiers(result, tokens, opt.frame_offset)
+    phones, word_iv, scored = _tiers(result, tokens, opt.frame_offset, 1.0 / opt.frame_rate)
     phones, word_iv = _tidy(phones, duration), _tidy(word_iv, duration)
     phones, evidence, moved = refine_phones(phones, samples, SAMPLE_RATE, opt.refine)
     word_iv = _tidy(move_edges(word_iv, moved), duration)
@@ -315,7 +322,7 @@ def _score_per_frame(phones: list[Interval], scored: list[tuple[float, float, fl
     return out
 
 
-def _tiers(result, tokens: list[str], offset: float
+def _tiers(result, tokens: list[str], offset: float, frame_s: float = FRAME_S
            ) -> tuple[list[Interval], list[Interval], list[tuple[float, float, float]]]:
     """Phone and word intervals of pocketsphinx's alignment (words spelt as in the transcript),
     and (start, end, score per frame) of every phone segment."""
@@ -326,7 +333,7 @@ def _tiers(result, tokens: list[str], offset: float
     scored: list[tuple[float, float, float]] = []
     k = 0
     for w in result:
-        ws, we = w.start * FRAME_S + offset, (w.start + w.duration) * FRAME_S + offset
+        ws, we = w.start * frame_s + offset, (w.start + w.duration) * frame_s + offset
         if _is_filler(w.name):
             label = SILENCE
         else:
@@ -334,7 +341,7 @@ def _tiers(result, tokens: list[str], offset: float
             k += 1
         words.append(Interval(ws, we, label))
         for p in w:
-            ps, pe = p.start * FRAME_S + offset, (p.start + p.duration) * FRAME_S + offset
+            ps, pe = p.start * frame_s + offset, (p.start + p.duration) * frame_s + offset
             lab = SILENCE if (label == SILENCE or _is_filler(p.name)) else to_xsampa(p.name, "arpabet")
             phones.append(Interval(ps, pe, lab))
             scored.append((ps, pe, float(p.score) / max(int(p.duration), 1)))

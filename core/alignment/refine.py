@@ -7,7 +7,7 @@ spectrally steady parts (least squared deviation of each part from its mean spec
 two-segment change point), never closer than `min_gap` to a neighbouring boundary. Boundaries
 after a stop or affricate keep the aligner's time: there the burst and the voicing onset compete
 and the change point measured worse. Measured on vtl-speaker-a and the emuR hand labels alike
-(benchmarks/eval_alignment.py): a spectral-flux peak picker and a 5 ms frame shift were tried
+(benchmarks/eval_alignment.py): a spectral-flux peak picker and a 5 ms frame shift (200 frames/s) were tried
 too and measured worse on one of the two, and so did class-specific landmark detectors (voicing
 onset after a stop, high-band rise at a fricative onset, energy fall at a closure; see
 docs/alignment.md): the two corpora put those boundaries at different landmarks. A 16 ms window
