@@ -201,13 +201,20 @@ def summary(res: Result) -> dict:
     return out
 
 
+def _fitted_on(name: str) -> bool:
+    """Whether the shipped confidence model was fitted on the data set called `name`."""
+    from core.alignment.confidence import load_model
+    return str(load_model().meta.get("fitted_on", "")).startswith(name + ":")
+
+
 def _print(name: str, s: dict) -> None:
     if not s.get("n"):
         print(f"{name}: no boundaries scored; failed: {s.get('failed')}")
         return
     print(f"{name}: {s['n']} of {s['n_reference']} boundaries, median {s['median_ms']:.1f} ms, "
           f"90 % {s['p90_ms']:.1f} ms, within 20 ms {100 * s['within_20ms']:.1f} %, "
-          f"bias {s['bias_ms']:+.1f} ms, AUC {s.get('auc_over_20ms', float('nan')):.3f}, "
+          f"bias {s['bias_ms']:+.1f} ms, AUC {s.get('auc_over_20ms', float('nan')):.3f}"
+          f"{' (in-sample)' if _fitted_on(name) else ''}, "
           f"{s['x_real_time']:.1f}x real time ({s['x_real_time_cpu']:.1f}x in CPU time), "
           f"{len(s['failed'])} failed")
     for c, v in s["by_class"].items():
