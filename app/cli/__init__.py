@@ -26,13 +26,33 @@ COMMAND_MODULES = (
     "app.cli.analysis",   # plot-ensemble, analyse (errors, closure, lag)
 )
 
+COMMANDS: dict[str, str] = {
+    "demo": "app.cli.demo", "demo-run": "app.cli.demo",
+    "import": "app.cli.project", "build-db": "app.cli.project", "info": "app.cli.project",
+    "validate": "app.cli.project",
+    "train": "app.cli.models", "synth": "app.cli.models", "evaluate": "app.cli.models",
+    "experiment": "app.cli.models", "plot-fit": "app.cli.models",
+    "track": "app.cli.track", "align": "app.cli.align", "gui": "app.cli.gui",
+    "export": "app.cli.export", "export-map": "app.cli.export",
+    "say": "app.cli.say", "side-by-side": "app.cli.say", "abtest": "app.cli.abtest",
+    "plot-ensemble": "app.cli.analysis", "analyse": "app.cli.analysis",
+}
+"""Subcommand -> the module that registers it (tests/app/test_cli_help.py keeps it complete).
 
-def build_parser() -> argparse.ArgumentParser:
+A run registers only its own command's module: some modules read their choices and defaults
+from heavy packages (the models and experiments pull in SciPy and Matplotlib), and a `track`
+or `align` run should not pay for importing them."""
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand, or with `command` (a known subcommand name) only of the
+    module that registers it (same options and help for that command, less to import)."""
     parser = argparse.ArgumentParser(prog="visemelab",
                                      description="Data-driven visual speech synthesis workstation.")
     parser.add_argument("--version", action="version", version="visemelab 0.1.0")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
+    modules = (COMMANDS[command],) if command in COMMANDS else COMMAND_MODULES
+    for name in modules:
         importlib.import_module(name).register(sub)
     return parser
 
@@ -47,7 +67,7 @@ def _tolerant_streams() -> None:
 def run(argv: list[str]) -> int:
     """Parse argv, run the subcommand, and map errors to exit codes with a clear message."""
     _tolerant_streams()
-    parser = build_parser()
+    parser = build_parser(argv[0] if argv else None)
     if not argv:
         argv = ["gui"] if "gui" in parser._subparsers._group_actions[0].choices else ["--help"]
     try:

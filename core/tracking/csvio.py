@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-from core.importers.csvio import read_markers_table
 from core.model import MARKERS, MarkerTrack, PointStatus
 
 
@@ -54,6 +53,7 @@ def read_track_csv(path: str | Path, fps: float = 25.0) -> MarkerTrack:
     Read by the one marker-CSV reader (`core.importers.csvio`, same checks and error format);
     frames the file skips (e.g. a `--start` range) are MISSING, at times frame / fps.
     """
+    from core.importers.csvio import read_markers_table  # (the importers: only when reading)
     frames, rows = read_markers_table(path)
     if np.array_equal(frames, np.arange(len(frames))):
         return rows

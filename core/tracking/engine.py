@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Iterator, Literal
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from core.errors import BadInput
 from core.jobs import Job
@@ -396,6 +395,35 @@ def retrack(video_path: str | Path, track: MarkerTrack, from_frame: int,
         reader.release()
 
 
+def natural_cubic(x: np.ndarray, y: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """The natural cubic spline through (x, y) (x increasing, y (K, D)) evaluated at `at`.
+
+    The same curve as scipy.interpolate.CubicSpline(x, y, bc_type="natural"), written out for
+    the few knots a gap uses: importing SciPy's interpolate package costs more than tracking a
+    short clip.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    h = np.diff(x)
+    k = len(x)
+    m = np.zeros_like(y)                                  # second derivatives, 0 at the ends
+    if k > 2:
+        a = np.zeros((k - 2, k - 2))
+        i = np.arange(k - 2)
+        a[i, i] = 2.0 * (h[:-1] + h[1:])
+        a[i[1:], i[:-1]] = h[1:-1]
+        a[i[:-1], i[1:]] = h[1:-1]
+        s = np.diff(y, axis=0) / h[:, None]
+        m[1:-1] = np.linalg.solve(a, 6.0 * (s[1:] - s[:-1]))
+    at = np.asarray(at, dtype=np.float64)
+    j = np.clip(np.searchsorted(x, at, side="right") - 1, 0, k - 2)
+    hj = h[j][:, None]
+    t1 = (x[j + 1] - at)[:, None]
+    t0 = (at - x[j])[:, None]
+    return (m[j] * t1 ** 3 + m[j + 1] * t0 ** 3) / (6.0 * hj) \
+        + (y[j] / hj - m[j] * hj / 6.0) * t1 + (y[j + 1] / hj - m[j + 1] * hj / 6.0) * t0
+
+
 def interpolate_gaps(track: MarkerTrack, frames=None, max_gap: int | None = None,
                      include_flagged: bool | None = None) -> MarkerTrack:
     """Fill runs of missing points between known ones; filled points become INTERPOLATED.
@@ -439,7 +467,7 @@ def interpolate_gaps(track: MarkerTrack, frames=None, max_gap: int | None = None
             xs = np.concatenate([left, right])
             fill = np.arange(a, b)
             if len(left) >= 2 and len(right) >= 2:
-                vals = CubicSpline(xs, pos[xs], bc_type="natural")(fill)
+                vals = natural_cubic(xs, pos[xs], fill)
             else:
                 t = (fill - left[-1]) / (right[0] - left[-1])
                 vals = pos[left[-1]] + t[:, None] * (pos[right[0]] - pos[left[-1]])

@@ -15,7 +15,6 @@ from itertools import combinations
 
 import cv2
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from core.errors import BadInput
 from core.model import MARKERS
@@ -166,6 +165,75 @@ def check_init(init: dict, size: tuple[int, int]) -> np.ndarray:
                            where="--init")
         xy[i] = (x, y)
     return xy
+
+
+def linear_sum_assignment(cost) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum-cost assignment of rows to columns, as scipy.optimize.linear_sum_assignment.
+
+    The tracker's matrices are small (six markers, a few dozen candidates at most): they are
+    solved here by the Hungarian method (shortest augmenting paths, as SciPy does), because
+    importing SciPy's optimize package costs more CPU than tracking a short clip. Larger
+    matrices go to SciPy. Returns (rows ascending, their columns).
+    """
+    a = np.asarray(cost, dtype=np.float64)
+    if a.ndim != 2 or a.size > 4096 or not np.isfinite(a).all():
+        from scipy.optimize import linear_sum_assignment as lsa
+        return lsa(a)
+    if a.shape[0] > a.shape[1]:
+        c, r = _hungarian(a.T.tolist())
+        order = np.argsort(r)
+        return np.asarray(r, dtype=np.intp)[order], np.asarray(c, dtype=np.intp)[order]
+    r, c = _hungarian(a.tolist())
+    return np.asarray(r, dtype=np.intp), np.asarray(c, dtype=np.intp)
+
+
+def _hungarian(a: list[list[float]]) -> tuple[list[int], list[int]]:
+    """Rows 0..n-1 of an n x m cost list (n <= m) matched to distinct columns at least cost."""
+    n = len(a)
+    m = len(a[0]) if n else 0
+    if n == 0 or m == 0:
+        return [], []
+    inf = math.inf
+    u = [0.0] * (n + 1)
+    v = [0.0] * (m + 1)
+    p = [0] * (m + 1)                   # p[j]: row (1-based) matched to column j, 0 = none
+    way = [0] * (m + 1)
+    for i in range(1, n + 1):
+        p[0] = i
+        j0 = 0
+        minv = [inf] * (m + 1)
+        used = [False] * (m + 1)
+        while True:
+            used[j0] = True
+            i0 = p[j0]
+            row = a[i0 - 1]
+            ui = u[i0]
+            delta = inf
+            j1 = 0
+            for j in range(1, m + 1):
+                if not used[j]:
+                    cur = row[j - 1] - ui - v[j]
+                    if cur < minv[j]:
+                        minv[j] = cur
+                        way[j] = j0
+                    if minv[j] < delta:
+                        delta = minv[j]
+                        j1 = j
+            for j in range(m + 1):
+                if used[j]:
+                    u[p[j]] += delta
+                    v[j] -= delta
+                else:
+                    minv[j] -= delta
+            j0 = j1
+            if p[j0] == 0:
+                break
+        while j0:
+            j1 = way[j0]
+            p[j0] = p[j1]
+            j0 = j1
+    pairs = sorted((p[j] - 1, j - 1) for j in range(1, m + 1) if p[j])
+    return [r for r, _ in pairs], [c for _, c in pairs]
 
 
 def snap_init(xy: np.ndarray, det: Detections, frame: np.ndarray, win: int,

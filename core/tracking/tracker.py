@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from core.model import PointStatus
 
@@ -28,7 +27,7 @@ from .detect import (
     refine,
     to_gray,
 )
-from .identify import CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge
+from .identify import CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge, linear_sum_assignment
 from .qc import QCParams, geometry_problems
 
 _AUTO, _FLAGGED, _CORRECTED, _MISSING = (int(PointStatus.AUTO), int(PointStatus.FLAGGED),
