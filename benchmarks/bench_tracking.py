@@ -1,17 +1,30 @@
-"""Tracking speed against decode-only speed on the same file, in the same run, on one core.
+"""Tracking speed against decode-only speed of the same file, both as whole processes, one core.
 
-Builds two long test videos in a temporary folder: 640x480 from the vtl-speaker-a clips (or the
-demo generator when ../shared is absent) and 1280x720 from the demo generator
-(`core.demo.generate_corpus(size=(1280, 720))`), each the concatenation of several utterances.
-For each it times, in `--repeats` rounds, a plain `cv2.VideoCapture.read()` loop (BGR frames),
-the tracker's own decode alone (`VideoReader(luma=True)`: FFmpeg's luma plane, no colour
-conversion) and `core.tracking.track_video`, all with one OpenCV thread and one FFmpeg decoding
-thread, and prints frames, ms/frame, both ratios of tracking to decode (target <= 2.0 against
-each) and the real-time factor (target >= 10x at 640x480), medians over the rounds. The main
-figures are CPU time of this process (other work on a shared machine inflates wall time
-unevenly); wall-clock ratios are printed beside them.
+Builds test videos in a temporary folder, each about `--frames` frames long:
 
-    .venv/bin/python benchmarks/bench_tracking.py [--frames 600] [--repeats 5] [--keep DIR]
+- 640x480, mp4v, the vtl-speaker-a clips one after another (the demo generator without ../shared);
+- 1280x720, mp4v, the demo corpus (`core.demo.generate_corpus(size=(1280, 720))`);
+- one video per resolution of the test conditions (core/demo/conditions.py): 360x288 MPEG-1
+  (`small-360x288`), 1280x720 MJPG (`baseline`) and 1920x1080 MJPG (`full-hd`), each clips of
+  that condition with successive seeds, re-encoded one after another with the condition's codec.
+
+For each video it starts, in `--repeats` rounds after one warm-up round, three processes pinned
+to one CPU (`--cpu`, so FFmpeg and OpenCV run one thread each):
+
+- track: `python -m app track VIDEO -o CSV --quiet` (the command a user runs);
+- decode: `python benchmarks/bench_tracking.py --decode bgr VIDEO`: Python, `import cv2` and a
+  plain `cv2.VideoCapture.read()` loop (BGR frames);
+- luma: the same with `--decode luma`: the decoding the tracker itself does (FFmpeg's luma plane,
+  no colour conversion), without the tracker.
+
+Each process's CPU time (user + system, the kernel's accounting of the finished child: start-up,
+imports and exit included) is the main figure; the ratios track / decode are taken within each
+round and their median is printed, with the wall-clock ratios beside them (a shared machine
+inflates wall time unevenly). Targets (issue 9): track <= 1.5x both decodes, every video;
+>= 10x real time at 640x480.
+
+    .venv/bin/python benchmarks/bench_tracking.py [--frames 600] [--repeats 5] [--cpu N]
+        [--only 720 ...] [--keep DIR] [--json OUT.json]
 """
 from __future__ import annotations
 
@@ -24,25 +37,43 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import shutil  # noqa: E402
 import statistics  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-import cv2  # noqa: E402
-
 REPO = Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))
-
-from core.tracking import track_video  # noqa: E402
-from core.tracking.video import VideoReader  # noqa: E402
-
-VTL = REPO.parent / "shared" / "corpus" / "vtl-speaker-a"
+VTL = Path(os.environ.get("VISEMELAB_SHARED", REPO.parent / "shared")) / "corpus" / "vtl-speaker-a"
+TARGET_RATIO = 1.5
+TARGET_REALTIME = 10.0
 
 
-def concat(videos: list[Path], out: Path, n_frames: int) -> tuple[int, float]:
-    """Re-encode the clips one after another (mp4v) into `out` until n_frames; (frames, fps)."""
+# ----- the decode-only child: Python, cv2 and a read loop, nothing else -----------------------
+def decode_main(mode: str, path: str) -> int:
+    """Read every frame of `path` (BGR, or the luma plane as the tracker reads it)."""
+    import cv2
+    cv2.setNumThreads(1)
+    if mode == "luma":
+        cap = cv2.VideoCapture(path, cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, 1,
+                                                      cv2.CAP_PROP_CONVERT_RGB, 0])
+    else:
+        cap = cv2.VideoCapture(path, cv2.CAP_ANY, [cv2.CAP_PROP_N_THREADS, 1])
+    n = 0
+    while True:
+        ok, _ = cap.read()
+        if not ok:
+            break
+        n += 1
+    cap.release()
+    print(n)
+    return 0 if n else 1
+
+
+# ----- test videos ------------------------------------------------------------------------------
+def concat(videos: list[Path], out: Path, n_frames: int, fourcc: str = "mp4v") -> tuple[int, float]:
+    """Re-encode the clips one after another into `out` until n_frames; (frames, fps)."""
+    import cv2
     writer = None
     fps = 25.0
     n = 0
@@ -55,7 +86,7 @@ def concat(videos: list[Path], out: Path, n_frames: int) -> tuple[int, float]:
                 break
             if writer is None:
                 h, w = img.shape[:2]
-                writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+                writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*fourcc), fps, (w, h))
             writer.write(img)
             n += 1
         cap.release()
@@ -73,126 +104,165 @@ def demo_clips(folder: Path, size: tuple[int, int], n_utt: int) -> list[Path]:
     return [folder / f"{i}.mp4" for i in ids]
 
 
-def decode_only(path: Path) -> tuple[float, float, int]:
-    """(CPU s, wall s, frames) of a plain read loop, one decoding thread."""
-    c, t = time.process_time(), time.perf_counter()
-    cap = cv2.VideoCapture(str(path), cv2.CAP_ANY, [cv2.CAP_PROP_N_THREADS, 1])
-    n = 0
-    while True:
-        ok, _ = cap.read()
-        if not ok:
-            break
-        n += 1
-    cap.release()
-    return time.process_time() - c, time.perf_counter() - t, n
+def condition_video(name: str, folder: Path, n_frames: int) -> tuple[Path, str, str]:
+    """Clips of one test condition (seeds 0, 1, ...) re-encoded one after another."""
+    import dataclasses
+
+    from core.demo.conditions import CODECS, CONDITIONS, make_clip
+    cond = next(c for c in CONDITIONS if c.name == name)
+    fourcc, ext = CODECS[cond.codec]
+    out = folder / f"bench_{name}{ext}"
+    label = (out, f"{cond.size[0]}x{cond.size[1]}", f"{cond.codec}, {name}")
+    if out.exists() and frame_count(out)[0] >= n_frames - 2:     # kept from an earlier run
+        return label
+    clips, total, seed = [], 0, 0
+    while total < n_frames:
+        video, xy, _ = make_clip(dataclasses.replace(cond, seed=seed), folder / f"{name}-{seed}")
+        clips.append(video)
+        total += len(xy)
+        seed += 1
+    concat(clips, out, n_frames, fourcc)
+    return label
 
 
-def decode_luma(path: Path) -> tuple[float, float, int]:
-    """(CPU s, wall s, frames) of reading the luma plane only, as the tracker does."""
-    c, t = time.process_time(), time.perf_counter()
-    r = VideoReader(path, cache_size=0, luma=True)
-    n = sum(1 for _ in r.iter_frames())
-    r.release()
-    return time.process_time() - c, time.perf_counter() - t, n
+def videos(work: Path, n_frames: int, only: list[str] | None) -> list[tuple[str, str, Path]]:
+    """(label, source, path) of every test video (the ones whose label contains an `only`)."""
+    out = []
+
+    def want(label: str) -> bool:
+        return not only or any(o in label for o in only)
+
+    if want("640x480"):
+        path = work / "bench_640x480.mp4"
+        src = "mp4v, vtl-speaker-a" if VTL.exists() else "mp4v, demo"
+        if not (path.exists() and frame_count(path)[0] == n_frames):
+            clips = (sorted(VTL.glob("*.mp4")) if VTL.exists()
+                     else demo_clips(work / "demo480", (640, 480), 12))
+            concat(clips, path, n_frames)
+        out.append(("640x480", src, path))
+    if want("1280x720"):
+        path = work / "bench_1280x720.mp4"
+        if not (path.exists() and frame_count(path)[0] == n_frames):
+            concat(demo_clips(work / "demo720", (1280, 720), max(4, n_frames // 50 + 1)), path,
+                   n_frames)
+        out.append(("1280x720", "mp4v, demo", path))
+    for name, label in (("small-360x288", "360x288"), ("baseline", "1280x720"),
+                        ("full-hd", "1920x1080")):
+        if want(label):
+            path, size, src = condition_video(name, work / "cond", n_frames)
+            out.append((size, src, path))
+    return out
 
 
-def tracking(path: Path) -> tuple[float, float, int, dict]:
-    """(CPU s, wall s, frames, flags) of track_video, one decoding thread."""
-    c, t = time.process_time(), time.perf_counter()
-    res = track_video(path)
-    return (time.process_time() - c, time.perf_counter() - t, res.report.frames_read,
-            res.report.flags_by_reason)
+# ----- whole-process timing ---------------------------------------------------------------------
+def run_child(cmd: list[str], cpu: int | None, env: dict) -> tuple[float, float, int]:
+    """(CPU s = user + system, wall s, exit code) of one whole child process."""
+    def pin() -> None:
+        if cpu is not None:
+            os.sched_setaffinity(0, {cpu})
+    t = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         stdin=subprocess.DEVNULL, env=env, preexec_fn=pin, cwd=str(REPO))
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t
+    p.returncode = os.waitstatus_to_exitcode(status)
+    return ru.ru_utime + ru.ru_stime, wall, p.returncode
 
 
-def bench(path: Path, repeats: int) -> dict:
-    """Median of `repeats` rounds, each timing BGR decode, luma decode and tracking back to back.
-
-    CPU time (this process only) is the main figure, because other work on a shared machine
-    inflates wall time unevenly; ratios are taken within each round (the three runs of a round
-    see the same machine) and their median is reported.
-    """
-    dec, luma, trk, dec_w, luma_w, trk_w = [], [], [], [], [], []
-    n_dec = n_trk = 0
-    flags: dict = {}
-    for _ in range(repeats):
-        c, w, n_dec = decode_only(path)
-        dec.append(c)
-        dec_w.append(w)
-        c, w, _ = decode_luma(path)
-        luma.append(c)
-        luma_w.append(w)
-        c, w, n_trk, flags = tracking(path)
-        trk.append(c)
-        trk_w.append(w)
+def frame_count(path: Path) -> tuple[int, float]:
+    import cv2
     cap = cv2.VideoCapture(str(path))
+    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
     fps = cap.get(cv2.CAP_PROP_FPS) or 25.0
-    size = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
     cap.release()
+    return n, fps
+
+
+def bench(path: Path, repeats: int, cpu: int | None, work: Path) -> dict:
+    """Median figures of `repeats` rounds of track, BGR decode and luma decode processes."""
+    env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+               MKL_NUM_THREADS="1")
+    env.pop("QT_QPA_PLATFORM", None)
+    # bytecode caches as an installed program has them (written in the warm-up round), kept
+    # out of the repository
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    env["PYTHONPYCACHEPREFIX"] = str(work / "pycache")
+    py = sys.executable
+    csv = work / "track.csv"
+    cmds = {"track": [py, "-m", "app", "track", str(path), "-o", str(csv), "--quiet"],
+            "decode": [py, str(Path(__file__).resolve()), "--decode", "bgr", str(path)],
+            "luma": [py, str(Path(__file__).resolve()), "--decode", "luma", str(path)]}
+    cpu_s: dict[str, list[float]] = {k: [] for k in cmds}
+    wall_s: dict[str, list[float]] = {k: [] for k in cmds}
+    for r in range(repeats + 1):                    # round 0 warms the file cache, not counted
+        for k, cmd in cmds.items():
+            c, w, code = run_child(cmd, cpu, env)
+            if code != 0:
+                raise SystemExit(f"{k} failed on {path} (exit {code}): {' '.join(cmd)}")
+            if r:
+                cpu_s[k].append(c)
+                wall_s[k].append(w)
+    n, fps = frame_count(path)
     med = statistics.median
-    d, lu, t = med(dec), med(luma), med(trk)
-    return {"file": str(path), "size": list(size), "frames": n_trk, "fps": fps,
-            "repeats": repeats,
-            "decode_ms_per_frame": round(1000 * d / max(n_dec, 1), 3),
-            "decode_luma_ms_per_frame": round(1000 * lu / max(n_dec, 1), 3),
-            "track_ms_per_frame": round(1000 * t / max(n_trk, 1), 3),
-            "ratio_track_to_decode": round(med([b / a for a, b in zip(dec, trk)]), 3),
-            "ratio_track_to_luma_decode": round(med([b / a for a, b in zip(luma, trk)]), 3),
-            "realtime_factor": round(n_trk / fps / t, 1),
-            "wall_ratio": round(med([b / a for a, b in zip(dec_w, trk_w)]), 3),
-            "wall_ratio_luma": round(med([b / a for a, b in zip(luma_w, trk_w)]), 3),
-            "wall_realtime_factor": round(n_trk / fps / med(trk_w), 1),
-            "decode_cpu_s": [round(x, 3) for x in dec], "decode_luma_cpu_s": [round(x, 3) for x in luma],
-            "track_cpu_s": [round(x, 3) for x in trk],
-            "decode_wall_s": [round(x, 3) for x in dec_w],
-            "decode_luma_wall_s": [round(x, 3) for x in luma_w],
-            "track_wall_s": [round(x, 3) for x in trk_w], "flags_by_reason": flags}
+    t, d, lu = med(cpu_s["track"]), med(cpu_s["decode"]), med(cpu_s["luma"])
+    ratio = {k: round(med([a / b for a, b in zip(cpu_s["track"], cpu_s[k])]), 3)
+             for k in ("decode", "luma")}
+    wall = {k: round(med([a / b for a, b in zip(wall_s["track"], wall_s[k])]), 3)
+            for k in ("decode", "luma")}
+    return {"file": str(path), "frames": n, "fps": fps, "repeats": repeats, "cpu": cpu,
+            "track_cpu_s": round(t, 3), "decode_cpu_s": round(d, 3), "luma_cpu_s": round(lu, 3),
+            "track_ms_per_frame": round(1000 * t / max(n, 1), 3),
+            "ratio_track_to_decode": ratio["decode"], "ratio_track_to_luma_decode": ratio["luma"],
+            "wall_ratio": wall["decode"], "wall_ratio_luma": wall["luma"],
+            "realtime_factor": round(n / fps / t, 1),
+            "runs_cpu_s": {k: [round(x, 3) for x in v] for k, v in cpu_s.items()},
+            "runs_wall_s": {k: [round(x, 3) for x in v] for k, v in wall_s.items()}}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=600, help="frames per test video")
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=5, help="counted rounds per video")
+    ap.add_argument("--cpu", type=int, default=None,
+                    help="CPU to pin every process to (default: the last one this process may use)")
+    ap.add_argument("--only", nargs="*", default=None,
+                    help="only the videos whose size contains one of these (e.g. 720 288)")
     ap.add_argument("--keep", type=Path, default=None, help="folder to keep the test videos in")
-    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None, help="write every figure as JSON here")
+    ap.add_argument("--decode", nargs=2, metavar=("MODE", "VIDEO"), default=None,
+                    help="(the decode-only child) read every frame of VIDEO: MODE bgr or luma")
     a = ap.parse_args(argv)
-    cv2.setNumThreads(1)                       # the one-core figure
-    VideoReader.decode_threads = 1
+    if a.decode:
+        return decode_main(*a.decode)
+    if str(REPO) not in sys.path:
+        sys.path.insert(0, str(REPO))
+    cpu = a.cpu if a.cpu is not None else max(os.sched_getaffinity(0))
     work = a.keep or Path(tempfile.mkdtemp(prefix="bench-tracking-"))
     work.mkdir(parents=True, exist_ok=True)
     results = []
-    if VTL.exists():
-        clips480 = sorted(VTL.glob("*.mp4"))
-        src480 = "vtl-speaker-a clips"
-    else:
-        clips480 = demo_clips(work / "demo480", (640, 480), 12)
-        src480 = "demo generator"
-    clips720 = demo_clips(work / "demo720", (1280, 720), max(4, a.frames // 50 + 1))
-    for label, clips, src in (("640x480", clips480, src480),
-                              ("1280x720", clips720, "demo generator")):
-        out = work / f"bench_{label}.mp4"
-        n, _ = concat(clips, out, a.frames)
-        r = bench(out, a.repeats)
+    for label, src, path in videos(work, a.frames, a.only):
+        r = bench(path, a.repeats, cpu, work)
         r["label"], r["source"] = label, src
         results.append(r)
-    print(f"CPU time of this process, one thread, median of {a.repeats} rounds; ratios are "
-          "tracking / decode within a round (wall-clock ratios in brackets)")
-    print(f"{'video':<10}{'source':<22}{'frames':>7}{'decode ms/f':>13}{'luma ms/f':>11}"
-          f"{'track ms/f':>12}{'ratio':>8}{'ratio luma':>12}{'x realtime':>12}"
-          f"{'[wall ratio':>13}{'luma]':>7}")
+    print(f"whole processes pinned to CPU {cpu}, CPU time (user + system), median of "
+          f"{a.repeats} rounds; ratios = track / decode within a round (wall-clock in brackets)")
+    print(f"{'video':<10}{'codec, source':<26}{'frames':>7}{'track s':>9}{'decode s':>10}"
+          f"{'luma s':>8}{'ratio':>7}{'luma':>6}{'x realtime':>12}{'[wall':>7}{'luma]':>7}")
     for r in results:
-        print(f"{r['label']:<10}{r['source']:<22}{r['frames']:>7}{r['decode_ms_per_frame']:>13.3f}"
-              f"{r['decode_luma_ms_per_frame']:>11.3f}{r['track_ms_per_frame']:>12.3f}"
-              f"{r['ratio_track_to_decode']:>8.2f}{r['ratio_track_to_luma_decode']:>12.2f}"
-              f"{r['realtime_factor']:>12.1f}{r['wall_ratio']:>13.2f}{r['wall_ratio_luma']:>7.2f}")
-    print("decode = a plain cv2 read() loop (BGR frames); luma = the decode the tracker itself "
-          "uses (VideoReader, luma plane only, no colour conversion); track = track_video, "
-          "decode included")
-    ok_ratio = all(r["ratio_track_to_decode"] <= 2.0 and r["ratio_track_to_luma_decode"] <= 2.0
-                   for r in results)
-    ok_rt = results[0]["realtime_factor"] >= 10.0
-    print(f"targets: ratio <= 2.0 against both decodes at both sizes "
-          f"{'OK' if ok_ratio else 'MISSED'}; >= 10x real time at 640x480 on one core "
-          f"{'OK' if ok_rt else 'MISSED'}")
+        print(f"{r['label']:<10}{r['source']:<26}{r['frames']:>7}{r['track_cpu_s']:>9.3f}"
+              f"{r['decode_cpu_s']:>10.3f}{r['luma_cpu_s']:>8.3f}"
+              f"{r['ratio_track_to_decode']:>7.2f}{r['ratio_track_to_luma_decode']:>6.2f}"
+              f"{r['realtime_factor']:>12.1f}{r['wall_ratio']:>7.2f}{r['wall_ratio_luma']:>7.2f}")
+    print("track = `python -m app track VIDEO -o CSV`; decode = Python + cv2 + a BGR read() loop; "
+          "luma = the same reading only the luma plane, as the tracker does; all whole processes")
+    ok_ratio = all(r["ratio_track_to_decode"] <= TARGET_RATIO
+                   and r["ratio_track_to_luma_decode"] <= TARGET_RATIO for r in results)
+    rt = [r for r in results if r["label"] == "640x480"]
+    ok_rt = all(r["realtime_factor"] >= TARGET_REALTIME for r in rt)
+    print(f"targets: track <= {TARGET_RATIO}x both decodes, every video "
+          f"{'OK' if ok_ratio else 'MISSED'}"
+          + (f"; >= {TARGET_REALTIME:g}x real time at 640x480 {'OK' if ok_rt else 'MISSED'}"
+             if rt else ""))
     if a.json:
         a.json.write_text(json.dumps(results, indent=1))
     if a.keep is None:

@@ -17,7 +17,7 @@ from core.jobs import Job
 from core.model import MARKERS, Alignment, MarkerTrack, PointStatus
 
 from .detect import DetectParams, detect
-from .identify import check_init, find_layout, snap_init
+from .identify import check_init, find_layout, median, snap_init
 from .qc import add_flags, bilabial_flags, count_reasons
 from .review import queue_summary
 from .tracker import StepResult, Tracker, TrackParams
@@ -73,7 +73,7 @@ class TrackResult:
 def _radius_from(areas: np.ndarray) -> float:
     a = np.asarray(areas, dtype=np.float64)
     a = a[np.isfinite(a)]
-    return float(np.sqrt(np.median(a) / np.pi)) if len(a) else DetectParams().radius
+    return float(np.sqrt(median(a) / np.pi)) if len(a) else DetectParams().radius
 
 
 def _auto_start(reader: VideoReader, start: int, end: int, params: TrackParams,

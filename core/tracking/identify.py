@@ -93,7 +93,7 @@ def layout_score(xy: np.ndarray, area: np.ndarray | None = None,
         a = np.asarray(area, dtype=np.float64)
         ratio = a.max(axis=1) / np.maximum(a.min(axis=1), 1e-6)
         ok &= ratio < 2.2                                     # all markers are the same size
-        radius = np.sqrt(np.median(a, axis=1) / np.pi)
+        radius = np.sqrt(median(a, axis=1) / np.pi)
         ok &= (ab - at) > 2.2 * radius                        # lip markers apart, not one blob
         score = score + 0.2 * np.log(ratio)
     if contrast is not None:
@@ -165,6 +165,26 @@ def check_init(init: dict, size: tuple[int, int]) -> np.ndarray:
                            where="--init")
         xy[i] = (x, y)
     return xy
+
+
+def median(a, axis: int | None = None):
+    """np.median (same values, NaN where a row has one), without importing numpy.ma: numpy's
+    own median imports its masked-array package on first use, a cost of several ms per run."""
+    a = np.asarray(a, dtype=np.float64)
+    if axis is None:
+        a = a.ravel()
+        axis = 0
+    a = np.moveaxis(a, axis, -1)
+    n = a.shape[-1]
+    if n == 0:
+        return np.full(a.shape[:-1], np.nan)[()]
+    s = np.sort(a, axis=-1)
+    k = n // 2
+    out = s[..., k] if n % 2 else (s[..., k - 1] + s[..., k]) / 2.0
+    bad = np.isnan(s[..., -1])                       # sorting puts NaN last
+    if bad.any():
+        out = np.where(bad, np.nan, out)
+    return out[()] if np.ndim(out) == 0 else out
 
 
 def linear_sum_assignment(cost) -> tuple[np.ndarray, np.ndarray]:

@@ -27,7 +27,8 @@ from .detect import (
     refine,
     to_gray,
 )
-from .identify import CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge, linear_sum_assignment
+from .identify import (CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge, linear_sum_assignment,
+                       median)
 from .qc import QCParams, geometry_problems
 
 _AUTO, _FLAGGED, _CORRECTED, _MISSING = (int(PointStatus.AUTO), int(PointStatus.FLAGGED),
@@ -340,7 +341,7 @@ class Tracker:
         if len(self._widths) < 10 and measured[LEFT] and measured[RIGHT]:
             self._widths.append(math.hypot(xy[RIGHT][0] - xy[LEFT][0],
                                            xy[RIGHT][1] - xy[LEFT][1]))
-            self.ref_width = float(np.median(self._widths))
+            self.ref_width = float(median(self._widths))
         self.prev_frame = frame
         self.prev_xy = [xy[i] if have[i] or status[i] == _CORRECTED else [kf.x[i], kf.y[i]]
                         for i in range(m)]
