@@ -6,6 +6,17 @@ ids of `../shared/corpus/grid-s1`: nose tip 1, chin 152, upper lip 0, lower lip 
 (image left) and 291. QC never invents a point: damaged frames (flat decoder grey, vertical
 streaks) are not given to the model and stay missing; a lost face is missing; jumps, jitter and
 layout violations are flagged.
+
+Presence: the landmark model has a second output, the face presence score (the probability that
+a face fills the region it was given; below `min_tracking_confidence` MediaPipe drops the face,
+which is `face_lost` here). The legacy solution does not return it, so the detector runs the
+same FaceMesh graph and also observes that stream (`facelandmarkcpu__face_presence_score`). A
+face largely covered scores low before it is lost; but a face covered from below, or fading
+(dark, washed out), often keeps a high score while its landmarks drift, so the face's own
+contrast is the second signal: the grey-level spread in the box of the six points and around
+each point, against its upper quartile over the recording. One mesh is fitted to the whole
+face, so a frame below either limit is flagged `low_presence` as a whole, and `<m>_conf` is
+the presence score times the lower contrast share (1 at half the usual contrast or more).
 """
 from __future__ import annotations
 
@@ -33,6 +44,8 @@ INSTALL_HINT = (f"install MediaPipe without its OpenCV dependency (the project u
                 f"build): pip install --no-deps mediapipe=={MEDIAPIPE_VERSION} "
                 "'protobuf>=4.25.3,<5' absl-py attrs flatbuffers (./run.sh does this)")
 _IDS = [LANDMARK_IDS[m] for m in MARKERS]
+_GRAPH = "mediapipe/modules/face_landmark/face_landmark_front_cpu.binarypb"
+_PRESENCE = "facelandmarkcpu__face_presence_score"     # the landmark model's face flag
 
 
 @dataclass(frozen=True)
@@ -46,6 +59,9 @@ class MarkerlessParams:
     jump_frac: float = 0.25          # a point moves more than this (nose-relative) in a frame
     head_jump_frac: float = 0.35     # the nose itself moves more than this in a frame
     jitter_frac: float = 0.06        # out and back again: the spike above both neighbours
+    min_presence: float = 0.9        # landmark model's face presence score below this: flagged
+    min_face_contrast: float = 0.35  # contrast (face box, or around a point) below this
+                                     # share of its usual (upper quartile): flagged
     qc: QCParams = QCParams()
 
 
@@ -76,24 +92,49 @@ class LandmarkDetector:
     """Detector-style interface beside the marker detector: one BGR frame in, six points out.
 
     Tracking mode: each call continues from the previous frame's face (call `reset()` to start
-    over, e.g. after a cut or when running backwards from another frame).
+    over, e.g. after a cut or when running backwards from another frame). After each call,
+    `presence` is the landmark model's face presence score for that frame (0..1; NaN when the
+    model did not run, i.e. no face was detected, or this MediaPipe build does not give it).
     """
 
     def __init__(self, params: MarkerlessParams = MarkerlessParams()) -> None:
         self.p = params
         self._fm_mod = _face_mesh_module()
         self._mesh = None
+        self._with_presence = False
+        self.presence = float("nan")
         self.reset()
+
+    def _open(self):
+        """FaceMesh's own graph and settings, observing the presence score as well."""
+        from mediapipe.python.solution_base import SolutionBase
+        side = {"num_faces": 1, "with_attention": True, "use_prev_landmarks": True}
+        params = {"facedetectionshortrangecpu__facedetectionshortrange__facedetection__"
+                  "TensorsToDetectionsCalculator.min_score_thresh":
+                      self.p.min_detection_confidence,
+                  "facelandmarkcpu__ThresholdingCalculator.threshold":
+                      self.p.min_tracking_confidence}
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                mesh = SolutionBase(binary_graph_path=_GRAPH, side_inputs=side,
+                                    calculator_params=params,
+                                    outputs=["multi_face_landmarks", _PRESENCE])
+            self._with_presence = True
+            return mesh
+        except Exception:                     # another graph layout: landmarks only
+            self._with_presence = False
+            return self._fm_mod.FaceMesh(
+                static_image_mode=False, max_num_faces=1, refine_landmarks=True,
+                min_detection_confidence=self.p.min_detection_confidence,
+                min_tracking_confidence=self.p.min_tracking_confidence)
 
     def reset(self) -> None:
         """Start over: the next frame is searched for a face afresh."""
         if self._mesh is not None:
             self._mesh.reset()                  # restarts the graph, keeps the loaded model
             return
-        self._mesh = self._fm_mod.FaceMesh(
-            static_image_mode=False, max_num_faces=1, refine_landmarks=True,
-            min_detection_confidence=self.p.min_detection_confidence,
-            min_tracking_confidence=self.p.min_tracking_confidence)
+        self._mesh = self._open()
 
     def __call__(self, frame: np.ndarray) -> np.ndarray | None:
         """(6, 2) pixel positions in MARKERS order, or None when no face is found."""
@@ -104,6 +145,8 @@ class LandmarkDetector:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = self._mesh.process(rgb)
+        score = getattr(res, _PRESENCE, None) if self._with_presence else None
+        self.presence = float(score) if score is not None else float("nan")
         if not res.multi_face_landmarks:
             return None
         lm = res.multi_face_landmarks[0].landmark
@@ -120,6 +163,32 @@ class LandmarkDetector:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def face_contrast(frame: np.ndarray, pts: np.ndarray) -> tuple[float, np.ndarray]:
+    """The face's contrast: grey-level spread (standard deviation) in the box of the six points,
+    and around each point (a square of a fifth of the nose-chin distance)."""
+    h, w = frame.shape[:2]
+    gray = frame if frame.ndim == 2 else None
+    x0, y0 = np.floor(pts.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(pts.max(axis=0)).astype(int) + 1
+    x0, y0, x1, y1 = max(0, x0), max(0, y0), min(w, x1), min(h, y1)
+    if x1 - x0 < 2 or y1 - y0 < 2:
+        return float("nan"), np.full(len(pts), np.nan)
+    r = max(2, int(0.1 * math.hypot(*(pts[1] - pts[0]))))      # nose-chin (MARKERS order)
+    bx0, by0 = max(0, x0 - r), max(0, y0 - r)
+    bx1, by1 = min(w, x1 + r), min(h, y1 + r)
+    crop = frame[by0:by1, bx0:bx1]
+    gray = crop if crop.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(crop),
+                                                    cv2.COLOR_BGR2GRAY)
+    box = float(cv2.meanStdDev(gray[y0 - by0:y1 - by0, x0 - bx0:x1 - bx0])[1][0, 0])
+    each = np.full(len(pts), np.nan)
+    for i, (x, y) in enumerate(pts):
+        cx, cy = int(round(x)) - bx0, int(round(y)) - by0
+        win = gray[max(0, cy - r):cy + r + 1, max(0, cx - r):cx + r + 1]
+        if win.size >= 4:
+            each[i] = float(cv2.meanStdDev(win)[1][0, 0])
+    return box, each
 
 
 def damaged(frame: np.ndarray, p: MarkerlessParams = MarkerlessParams()) -> bool:
@@ -153,8 +222,46 @@ def damaged(frame: np.ndarray, p: MarkerlessParams = MarkerlessParams()) -> bool
     return int(((bv == 0) & (bh >= 2.0)).sum()) >= p.streak_blocks
 
 
-def landmark_qc(track: MarkerTrack, frames: np.ndarray, p: MarkerlessParams) -> None:
-    """Flag jumps, jitter and layout violations of landmark points in `frames` (in place)."""
+def presence_qc(track: MarkerTrack, looks: dict[int, tuple], p: MarkerlessParams) -> None:
+    """Confidence from presence and face contrast; `low_presence` flags (in place).
+
+    `looks` maps frame -> (presence score, face contrast, (6,) contrast around each point) of
+    the frames just measured. Contrasts are judged against their upper quartile over those
+    frames (a point's own, for the points); a NaN score (not given by this MediaPipe build) counts as 1.
+    A frame is flagged as a whole: the score is below `min_presence`, or the face box or one
+    point's surround has less than `min_face_contrast` of its usual contrast. Confidence is
+    the score times the lower contrast share (1 at half the usual contrast or more).
+    """
+    if not looks:
+        return
+    box = np.array([v[1] for v in looks.values()], dtype=np.float64)
+    each = np.array([v[2] for v in looks.values()], dtype=np.float64)
+    # the usual contrast: the upper quartile over the frames measured (a median would sink
+    # when a good part of the recording is covered)
+    ref = float(np.nanpercentile(box, 75)) if np.isfinite(box).any() else float("nan")
+    ref_each = np.array([np.nanpercentile(c, 75) if np.isfinite(c).any() else np.nan
+                         for c in each.T])
+    for f, (score, contrast, local) in looks.items():
+        auto = np.flatnonzero(track.status[f] == PointStatus.AUTO)
+        if len(auto) == 0:
+            continue
+        s = 1.0 if not np.isfinite(score) else float(score)
+        share = contrast / ref if np.isfinite(contrast) and ref > 0 else 1.0
+        own = np.where(np.isfinite(local) & (ref_each > 0), local / np.where(ref_each > 0,
+                                                                            ref_each, 1.0), 1.0)
+        seen = np.minimum(share, own)
+        track.conf[f, auto] = (s * np.minimum(1.0, seen[auto] / 0.5)).astype(np.float32)
+        # one mesh is fitted to the whole face: where part of it is covered or the face has
+        # faded, none of its points is trusted
+        if s < p.min_presence or seen[auto].min() < p.min_face_contrast:
+            add_flags(track, {(f, int(i)): ["low_presence"] for i in auto})
+
+
+def landmark_qc(track: MarkerTrack, frames: np.ndarray, p: MarkerlessParams,
+                looks: dict[int, tuple] | None = None) -> None:
+    """Flag low presence, jumps, jitter and layout violations of landmark points in `frames`
+    (in place); `looks` (frame -> presence score and contrasts) as in presence_qc()."""
+    presence_qc(track, looks or {}, p)
     xy = track.xy
     ok = np.isfinite(xy).all(axis=2) & (track.status != PointStatus.MISSING)
     nose, chin = MARKERS.index("nose"), MARKERS.index("chin")
@@ -195,12 +302,16 @@ def landmark_qc(track: MarkerTrack, frames: np.ndarray, p: MarkerlessParams) -> 
     for (f, i), reasons in track.flags.items():
         if f in sel and i >= 0 and reasons and track.status[f, i] == PointStatus.AUTO:
             track.status[f, i] = PointStatus.FLAGGED
-            track.conf[f, i] = np.float32(0.5)
+            track.conf[f, i] = np.float32(min(0.5, float(track.conf[f, i])))
 
 
 def _run(det: LandmarkDetector, reader: VideoReader, track: MarkerTrack, frames, p,
-         job: Job | None, done0: int, total: int, keep_corrected: bool = False) -> int:
-    """Landmarks for `frames` (an iterator of (index, frame)) into `track`; frames processed."""
+         job: Job | None, done0: int, total: int, keep_corrected: bool = False,
+         looks: dict[int, tuple] | None = None) -> int:
+    """Landmarks for `frames` (an iterator of (index, frame)) into `track`; frames processed.
+
+    `looks` (if given) receives frame -> (presence score, contrasts) of the frames with a face,
+    for presence_qc()."""
     n = 0
     corrected = PointStatus.CORRECTED
     for f, frame in frames:
@@ -223,6 +334,8 @@ def _run(det: LandmarkDetector, reader: VideoReader, track: MarkerTrack, frames,
             track.xy[f, todo] = pts[todo]
             track.status[f, todo] = PointStatus.AUTO
             track.conf[f, todo] = 1.0
+            if looks is not None:
+                looks[f] = (det.presence, *face_contrast(frame, pts))
         n += 1
         if job is not None and n % 10 == 0:
             job.step(done0 + n, total, f"landmarks of frame {f}")
@@ -256,8 +369,9 @@ def track_markerless(path: str | Path, start: int = 0, end: int | None = None,
         if end <= start:
             raise BadInput(f"--end {end} must be after --start {start}", file=str(path))
         track = MarkerTrack.empty(n, reader.fps)
+        looks: dict[int, tuple] = {}
         done = _run(det, reader, track, _frames_of(reader, start, end, False), p, job, 0,
-                    end - start)
+                    end - start, looks=looks)
         n = reader.n_frames                       # the file may have ended early
         end = min(end, n)
         track = _trim(track, reader)
@@ -265,7 +379,7 @@ def track_markerless(path: str | Path, start: int = 0, end: int | None = None,
         if not seen.any():
             raise BadInput(f"no face found in {path}", file=str(path),
                            hint="markerless tracking needs a frontal face in view")
-        landmark_qc(track, np.arange(start, end), p)
+        landmark_qc(track, np.arange(start, end), p, {f: v for f, v in looks.items() if f < n})
         if alignment is not None:
             add_flags(track, bilabial_flags(track, alignment, p.qc))
         report = TrackReport(video=str(path), frames_total=n,
@@ -332,14 +446,15 @@ def retrack_markerless(video_path: str | Path, track: MarkerTrack, from_frame: i
             spans.append((a, f + 1, True))
         total = sum(b - a for a, b, _ in spans)
         done = 0
+        looks: dict[int, tuple] = {}
         for a, b, backward in spans:
             if b > a:
                 det.reset()
                 done += _run(det, reader, out, _frames_of(reader, a, b, backward), p, job,
-                             done, total, keep_corrected=True)
+                             done, total, keep_corrected=True, looks=looks)
         lo = min(s[0] for s in spans)
         hi = max(s[1] for s in spans)
-        landmark_qc(out, np.arange(lo, hi), p)
+        landmark_qc(out, np.arange(lo, hi), p, looks)
         if job is not None:
             job.step(total, total, "retracking done")
         return out

@@ -3,7 +3,7 @@
 Reasons are short stable strings (the GUI and the CLI summary key on them):
 `missing`, `extra_detection`, `jump`, `geometry`, `low_contrast`, `distractor`, `occlusion`,
 `bilabial_open` (a frame-level flag, marker index -1), `collapse` (two markers on one blob);
-markerless tracking adds `face_lost`, `damaged_frame` and `jitter`.
+markerless tracking adds `face_lost`, `damaged_frame`, `jitter` and `low_presence`.
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from .review import review_frames
 
 REASONS: tuple[str, ...] = ("missing", "extra_detection", "jump", "geometry", "low_contrast",
                             "distractor", "occlusion", "bilabial_open", "collapse",
-                            "face_lost", "damaged_frame", "jitter")
+                            "face_lost", "damaged_frame", "jitter", "low_presence")
 BILABIALS = frozenset({"p", "b", "m"})
 
 

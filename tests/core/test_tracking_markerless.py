@@ -132,3 +132,56 @@ def test_worse_than_compares_the_review_queue(grid_dir):
     assert worse_than(t, t) is None
     assert "to review" in worse_than(t, bad)
     assert worse_than(bad, t) is None
+
+
+def _doctored(grid_dir, tmp_path, edit) -> tuple:
+    """bbaf2n with frames 20..39 changed by edit(img, k) (MJPG, nearly lossless); the path and
+    the landmark reference of the untouched video."""
+    cap = cv2.VideoCapture(str(grid_dir / "bbaf2n.mpg"))
+    out = tmp_path / "doctored.avi"
+    wr = None
+    k = 0
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        if wr is None:
+            wr = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*"MJPG"), 25.0,
+                                 (img.shape[1], img.shape[0]))
+        wr.write(edit(img, k) if 20 <= k < 40 else img)
+        k += 1
+    wr.release()
+    return out, _ref(grid_dir, "bbaf2n")
+
+
+def _cover(img, k):                       # a skin-coloured hand rising over the mouth and chin
+    h, w = img.shape[:2]
+    img = img.copy()
+    top = int(h * (0.95 - 0.5 * (k - 19) / 20))
+    cv2.rectangle(img, (int(0.3 * w), top), (int(0.75 * w), h), (90, 120, 170), -1)
+    return img
+
+
+def _fade(img, k):                        # the light goes out
+    return (img * (1.0 - (k - 19) / 21)).astype(np.uint8)
+
+
+@pytest.mark.parametrize("edit", [_cover, _fade], ids=["covered", "faded"])
+def test_low_presence_frames_are_flagged_never_auto(grid_dir, tmp_path, edit):
+    video, ref = _doctored(grid_dir, tmp_path, edit)
+    res = track_markerless(video)
+    t = res.track
+    err = np.hypot(*(t.xy - ref).transpose(2, 0, 1))              # NaN where missing
+    auto = t.status == PointStatus.AUTO
+    # a point off by more than 2 px is never auto; every doctored frame that is far gone
+    # is in the review queue, as low presence (or missing: face lost)
+    assert not (auto & (err > 2.0)).any()
+    low = [f for f in range(75) if any("low_presence" in t.flags.get((f, i), []) or
+                                       "face_lost" in t.flags.get((f, i), []) for i in range(6))]
+    assert set(low) <= set(range(20, 41)) and len(low) >= 5
+    assert review_frames(t)[low].all()
+    assert all(t.status[f, i] in (PointStatus.FLAGGED, PointStatus.MISSING)
+               for f in low for i in range(6))
+    # confidence follows presence: the flagged frames score below the clean ones
+    assert t.conf[low].max() <= 0.5 < t.conf[:15].min()
+    assert res.report.flags_by_reason.get("low_presence", 0) > 0
