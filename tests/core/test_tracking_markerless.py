@@ -13,7 +13,8 @@ from core.errors import BadInput
 from core.model import MARKERS, PointStatus
 from core.tracking import retrack
 from core.tracking.csvio import read_track_csv
-from core.tracking.markerless import available, damaged, retrack_markerless, track_markerless
+from core.tracking.markerless import (LandmarkDetector, available, damaged, retrack_markerless,
+                                      track_markerless)
 from core.tracking.method import check_fits, has_markers, worse_than
 from core.tracking.review import review_frames
 
@@ -185,3 +186,23 @@ def test_low_presence_frames_are_flagged_never_auto(grid_dir, tmp_path, edit):
     # confidence follows presence: the flagged frames score below the clean ones
     assert t.conf[low].max() <= 0.5 < t.conf[:15].min()
     assert res.report.flags_by_reason.get("low_presence", 0) > 0
+
+
+def test_detector_reports_the_models_presence_score(grid_dir):
+    cap = cv2.VideoCapture(str(grid_dir / "bbaf2n.mpg"))
+    ok, frame = cap.read()
+    cap.release()
+    with LandmarkDetector() as det:
+        assert det(frame) is not None and 0.9 <= det.presence <= 1.0
+        h, w = frame.shape[:2]
+        hand = frame.copy()                       # a hand over nose and mouth
+        cv2.rectangle(hand, (int(0.3 * w), int(0.35 * h)), (int(0.75 * w), int(0.8 * h)),
+                      (90, 120, 170), -1)
+        scores = []
+        for _ in range(3):
+            det(hand)
+            scores.append(det.presence)
+        seen = [s for s in scores if np.isfinite(s)]    # NaN: the face was dropped (lost)
+        assert len(seen) < len(scores) or min(seen) < 0.9
+        det.reset()
+        assert det(np.zeros_like(frame)) is None and np.isnan(det.presence)
