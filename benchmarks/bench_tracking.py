@@ -33,15 +33,11 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import shutil  # noqa: E402
-import statistics  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+# the decode-only child imports nothing but cv2 (the rest is imported where it is used), so its
+# start-up is Python's and OpenCV's alone
 
 REPO = Path(__file__).resolve().parents[1]
 VTL = Path(os.environ.get("VISEMELAB_SHARED", REPO.parent / "shared")) / "corpus" / "vtl-speaker-a"
@@ -157,6 +153,8 @@ def videos(work: Path, n_frames: int, only: list[str] | None) -> list[tuple[str,
 # ----- whole-process timing ---------------------------------------------------------------------
 def run_child(cmd: list[str], cpu: int | None, env: dict) -> tuple[float, float, int]:
     """(CPU s = user + system, wall s, exit code) of one whole child process."""
+    import subprocess
+    import time
     def pin() -> None:
         if cpu is not None:
             os.sched_setaffinity(0, {cpu})
@@ -180,6 +178,7 @@ def frame_count(path: Path) -> tuple[int, float]:
 
 def bench(path: Path, repeats: int, cpu: int | None, work: Path) -> dict:
     """Median figures of `repeats` rounds of track, BGR decode and luma decode processes."""
+    import statistics
     env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                MKL_NUM_THREADS="1")
     env.pop("QT_QPA_PLATFORM", None)
@@ -220,6 +219,10 @@ def bench(path: Path, repeats: int, cpu: int | None, work: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import json
+    import shutil
+    import tempfile
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=600, help="frames per test video")
     ap.add_argument("--repeats", type=int, default=5, help="counted rounds per video")
@@ -271,4 +274,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    if len(sys.argv) == 4 and sys.argv[1] == "--decode":      # the child: no argparse either
+        raise SystemExit(decode_main(sys.argv[2], sys.argv[3]))
     raise SystemExit(main())
