@@ -40,6 +40,9 @@ _PREROLL = 16              # OpenCV seeks to the key frame at or before target -
 _SEEK_OVERHEAD = 2         # a seek's fixed cost (flush, demuxer seek), in decoded frames
 _KEY_SCAN = 3000           # packets scanned for key frames (beyond: the largest gap seen)
 _PACKET_SKIP = 64          # JPEG packets: forward jumps up to this are packet reads, not seeks
+_LUMA_FIRST = frozenset({"I420", "IYUV", "YV12", "Y42B", "422P", "444P", "Y41B", "NV12",
+                         "NV21", "Y800", "GREY"})
+"""Decoder pixel formats (FourCC) whose raw frame starts with the full-size 8-bit luma plane."""
 
 
 class VideoReader:
@@ -72,7 +75,8 @@ class VideoReader:
         self._key_gap = 0                         # largest distance between key frames seen
         self._key_scanned = 0                     # packets the key frame scan looked at
         check_video_path(self.path)
-        self._cap = self._open()
+        direct = self._open_luma_direct() if luma else None
+        self._cap = direct[0] if direct else self._open()
         check_opened(self._cap, self.path)
         code = int(self._cap.get(cv2.CAP_PROP_FOURCC) or 0)
         self.fourcc = "".join(chr((code >> (8 * k)) & 0xFF) for k in range(4)).strip("\0 ")
@@ -89,13 +93,19 @@ class VideoReader:
         self._times_ms = np.full(max(self.n_frames_claimed, 1), np.nan)
         self.cache_size = int(cache_size)
         self.n_frames = self.n_frames_claimed if self.n_frames_claimed > 0 else 1 << 30
-        first = self._goto_and_read(0)
+        if direct:                          # frame 0 is read: the luma plane
+            first = direct[1]
+            self.luma = True
+            self._cur = 0
+            self._record_time(0)
+        else:
+            first = self._goto_and_read(0)
         if first is None:
             self.release()
             raise no_readable_frame(self.path)
         h, w = first.shape[:2]
         self.size = (int(w), int(h))
-        if luma:
+        if luma and not direct:
             first = self._try_luma(first)
         elif jpeg_packets:
             first = self._try_jpeg(first)
@@ -242,6 +252,36 @@ class VideoReader:
             return cv2.VideoCapture(str(self.path), cv2.CAP_FFMPEG, params)
         finally:
             cv2.utils.logging.setLogLevel(level)
+
+    def _open_luma_direct(self) -> tuple[cv2.VideoCapture, np.ndarray] | None:
+        """(raw capture, frame 0) when the decoder's pixel format starts with a full-size 8-bit
+        luma plane (planar or semi-planar YUV, grey), else None.
+
+        Raw frames of such a format are that plane; the reader then needs no colour capture to
+        compare with (`_try_luma`), which saves opening and decoding the file twice.
+        """
+        level = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+        cap = None
+        try:
+            cap = self._open(luma=True)
+            code = int(cap.get(cv2.CAP_PROP_CODEC_PIXEL_FORMAT) or 0) if cap.isOpened() else 0
+            fmt = "".join(chr((code >> (8 * k)) & 0xFF) for k in range(4))
+            if fmt in _LUMA_FIRST:
+                w = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
+                h = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+                ok, y = cap.read()
+                if (ok and y is not None and y.ndim == 2 and y.shape == (h, w)
+                        and y.dtype == np.uint8 and w > 0 and h > 0):
+                    return cap, y
+        except cv2.error:
+            pass
+        finally:
+            cv2.utils.logging.setLogLevel(level)
+        if cap is not None:
+            cap.release()
+        self._quiet = False
+        return None
 
     def _try_luma(self, first_bgr: np.ndarray) -> np.ndarray:
         """Switch to raw luma frames if the decoder gives planar YUV; check against frame 0."""
