@@ -227,7 +227,8 @@ def presence_qc(track: MarkerTrack, looks: dict[int, tuple], p: MarkerlessParams
 
     `looks` maps frame -> (presence score, face contrast, (6,) contrast around each point) of
     the frames just measured. Contrasts are judged against their upper quartile over those
-    frames (a point's own, for the points); a NaN score (not given by this MediaPipe build) counts as 1.
+    frames (a point's own, for the points); a NaN score (not given by this MediaPipe build)
+    counts as 1.
     A frame is flagged as a whole: the score is below `min_presence`, or the face box or one
     point's surround has less than `min_face_contrast` of its usual contrast. Confidence is
     the score times the lower contrast share (1 at half the usual contrast or more).
