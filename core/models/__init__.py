@@ -19,22 +19,23 @@ from ..jobs import Job
 from ..model import Utterance, VisemeDB
 from .base import channel_stats, db_values, frame_values, training_record
 from .files import ARRAYS_SCHEMA, arrays_bytes, is_npz, read_arrays, read_raw, save_arrays
-from .params import BaselineParams, EnsembleParams, NoParams
+from .params import BaselineParams, BlendParams, EnsembleParams, NoParams
 from .registry import (ALGORITHMS, BASELINES, BEST, BEST_ALIAS, FAMILIES, NAMES, NEW, THESIS,
                        Family, family, label, resolve)
 
 __all__ = ["ALGORITHMS", "NAMES", "THESIS", "BASELINES", "NEW", "BEST", "BEST_ALIAS",
            "FAMILIES", "Family", "family", "label", "resolve", "train_model", "save_model",
            "load_model", "load_model_bytes", "model_bytes", "model_text", "load_model_text", "model_from_json", "model_metadata", "make_params",
-           "channel_stats", "BaselineParams", "EnsembleParams", "NoParams", "ARRAYS_SCHEMA"]
+           "channel_stats", "BaselineParams", "BlendParams", "EnsembleParams", "NoParams", "ARRAYS_SCHEMA"]
 
 
 def _classes() -> dict:
     from .baseline_models import DTRModel, StaticModel
+    from .blend import BlendModel
     from .trivi import TrivisemeForest
     from .window import WindowModel
-    return {"window": WindowModel, "trivi-forest": TrivisemeForest, "dtr": DTRModel,
-            "static": StaticModel}
+    return {"window": WindowModel, "trivi-forest": TrivisemeForest, "blend": BlendModel,
+            "dtr": DTRModel, "static": StaticModel}
 
 
 def make_params(algorithm: str, **settings):
@@ -49,7 +50,8 @@ def train_model(algorithm: str, utterances: Sequence[Utterance] = (), params=Non
     """Train one model of any family (`best` resolved) on the utterances (and/or their db).
 
     Trees and the DTR read the viseme database (built from the utterances when not given), the
-    window model and the static viseme read the frames, the triviseme forest both.
+    window model and the static viseme read the frames, the triviseme forest and the blend
+    both.
     """
     name = resolve(algorithm)
     fam = FAMILIES[name]
@@ -83,6 +85,11 @@ def train_model(algorithm: str, utterances: Sequence[Utterance] = (), params=Non
         if channels:
             db = _db_channels(db, channels)
         return train_trivi(utts, params, db, job, database_version)
+    if name == "blend":
+        from .blend import train_blend
+        if channels:
+            db = _db_channels(db, channels)
+        return train_blend(utts, params, db, channels, job, database_version)
     if name == "dtr":
         from .baseline_models import train_dtr
         if channels:

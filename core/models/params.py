@@ -13,10 +13,12 @@ import numpy as np
 
 from ..errors import BadInput
 
-Normalise = Literal["none", "utterance-mean"]
-NORMALISE: tuple[str, ...] = ("none", "utterance-mean")
-"""Per-utterance normalisation inside training: none, or each training utterance's channel means
-removed from its targets (the mean over training utterances is added back when predicting).
+Normalise = Literal["none", "utterance-mean", "utterance-residual"]
+NORMALISE: tuple[str, ...] = ("none", "utterance-mean", "utterance-residual")
+"""Per-utterance normalisation inside training: none; each training utterance's channel means
+removed from its targets (the mean over training utterances is added back when predicting);
+or only the part of its offset its phones do not explain removed (the mean of its measured
+minus its held-out predicted values, from the forests of the articulation gain, core.models.gain).
 Only training statistics are used: a test utterance's own values never reach a prediction."""
 
 Articulation = Literal["none", "calibrated", "matched"]
@@ -95,6 +97,27 @@ class EnsembleParams:
         d["max_features"] = float(d["max_features"])
         d["train_rate"] = float(d["train_rate"])
         return d
+
+
+@dataclass(frozen=True)
+class BlendParams:
+    """The blend (core.models.blend): its components' smallest leaf and seed (the rest of
+    their settings are their families' defaults; the weights are measured, not set)."""
+
+    min_occupancy: int = 2
+    seed: int = 0
+    n_estimators: int = 0                    # trees of each component (0: their defaults)
+
+    def validate(self) -> "BlendParams":
+        """Return self, or raise BadInput naming the setting that is out of range."""
+        _int("min_occupancy", self.min_occupancy, 1, MAX_OCCUPANCY)
+        _int("seed", self.seed, 0, 2 ** 32 - 1)
+        _int("n_estimators", self.n_estimators, 0, MAX_ESTIMATORS)
+        return self
+
+    def as_dict(self) -> dict:
+        return {"min_occupancy": int(self.min_occupancy), "seed": int(self.seed),
+                "n_estimators": int(self.n_estimators)}
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from typing import Literal
 
 from ..errors import BadInput
 from ..trees import TreeParams
-from .params import BaselineParams, EnsembleParams, NoParams
+from .params import BaselineParams, BlendParams, EnsembleParams, NoParams
 
 Kind = Literal["thesis", "baseline", "new"]
 
@@ -52,6 +52,9 @@ _FAMILIES: tuple[Family, ...] = (
            {"n_estimators": 30, "min_occupancy": 2, "max_features": 0.5},
            "dynamic visemes predicted from +/-2 phones of context and their durations, "
            "blended like the trees' visemes"),
+    Family("blend", "blend of window and trivi-forest (weights by CV)", "new", BlendParams, {},
+           "the context-window model and the triviseme forest averaged per channel, the "
+           "weights measured on held-out halves of the training utterances"),
     Family("dtr", "DecisionTreeRegressor (baseline)", "baseline", BaselineParams, {},
            "scikit-learn's regression tree on one-hot triphone context (the peer)"),
     Family("static", "static viseme (baseline)", "baseline", NoParams, {},

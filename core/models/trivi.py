@@ -103,8 +103,10 @@ class TrivisemeForest(ModelBase):
 
 
 def train_trivi(utterances: Sequence[Utterance], params: EnsembleParams, db: VisemeDB,
-                job: Job | None = None, database_version=None) -> TrivisemeForest:
-    """Fit the forest on the database's trivisemes, with the context of their utterances."""
+                job: Job | None = None, database_version=None, keep: dict | None = None
+                ) -> TrivisemeForest:
+    """Fit the forest on the database's trivisemes, with the context of their utterances
+    (`keep`: see core.models.window.fit_with_gain; it also receives the ids as "ids")."""
     params = params.validate()
     job = job or Job()
     if len(db) == 0:
@@ -138,7 +140,10 @@ def train_trivi(utterances: Sequence[Utterance], params: EnsembleParams, db: Vis
     ys = [(v - r[None, :, None]).reshape(len(v), -1) for v, r in zip(ys, remove)]
     C, P = len(chans), db.items[0].traj.shape[1]
     n = sum(len(x) for x in Xs)
-    forest, centre, gain = fit_with_gain(params, Xs, ys, C, job, "trivi-forest")
+    forest, centre, gain, resid = fit_with_gain(params, Xs, ys, C, job, "trivi-forest", keep)
+    if keep is not None:
+        keep["ids"] = list(ids)
+    offset = offset + resid
     job.step(3, 3, f"trivi-forest: {C}/{C} channels trained")
     have = [by_id[i] for i in ids]
     vals = frame_values(have, chans)

@@ -65,7 +65,7 @@ def utterance_offsets(per_utt: list[np.ndarray], normalise: str) -> tuple[list[n
                                                                              np.ndarray]:
     """Per-utterance offsets to remove (their channel means) and the one to add back."""
     C = per_utt[0].shape[1] if per_utt else 0
-    if normalise == "none":
+    if normalise in ("none", "utterance-residual"):     # the residual one: in fit_with_gain
         return [np.zeros(C) for _ in per_utt], np.zeros(C)
     means = [v.mean(axis=0) for v in per_utt]
     return means, np.mean(means, axis=0)
@@ -160,19 +160,37 @@ def vector(arrays: dict, key: str, n: int, h: Fields) -> np.ndarray:
 
 
 def fit_with_gain(params: EnsembleParams, Xs: list[np.ndarray], ys: list[np.ndarray],
-                  n_channels: int, job: Job, what: str):
-    """(fitted forest, centre, gain): the gain measured on held-out halves (core.models.gain)."""
-    from .gain import gains, held_out_predictions
-    X, y = np.vstack(Xs), np.vstack(ys)
+                  n_channels: int, job: Job, what: str, keep: dict | None = None):
+    """(fitted forest, centre, gain, offset (C,)): the gain measured on held-out halves
+    (core.models.gain); with normalise "utterance-residual" each training utterance's
+    unexplained offset (from the same held-out predictions) is removed from its targets first,
+    and `offset` (their mean) is to be added back. `keep`, when given, receives the two
+    half forests as "halves": [(indices of the utterances each predicts, Forest)]."""
+    from .gain import gains, held_out_parts, residual_offsets
+    ys = [y.reshape(len(y), -1) for y in ys]
+    y = np.vstack(ys)
     centre, g = y.mean(axis=0), np.ones(y.shape[1])
-    if params.articulation != "none":
-        job.step(1, 3, f"{what}: measuring the articulation gain on held-out halves")
-        ho = held_out_predictions(lambda a, b: make_forest(params).fit(a, b), Xs, ys)
-        if ho is not None:
-            centre, g = gains(ho[0], ho[1], n_channels, params.articulation)
-    job.step(2, 3, f"{what}: fitting {params.n_estimators} trees on {len(X)} rows")
+    offset = np.zeros(n_channels)
+    residual = params.normalise == "utterance-residual"
+    if params.articulation != "none" or residual or keep is not None:
+        job.step(1, 3, f"{what}: held-out predictions on halves of the training utterances")
+        models: list = []
+        parts = held_out_parts(lambda a, b: make_forest(params).fit(a, b), Xs, ys, models)
+        if keep is not None:
+            keep["halves"] = [(idx, Forest.from_sklearn(m)) for idx, m in models]
+        if parts is not None:
+            if residual:
+                offs = residual_offsets(parts, ys, n_channels)
+                offset = np.mean(offs, axis=0)
+                per = y.shape[1] // n_channels
+                ys = [v - np.repeat(o - offset, per)[None, :] for v, o in zip(ys, offs)]
+                y = np.vstack(ys)
+            if params.articulation != "none":
+                centre, g = gains(np.vstack(parts), y, n_channels, params.articulation)
+    job.step(2, 3, f"{what}: fitting {params.n_estimators} trees on {len(y)} rows")
+    X = np.vstack(Xs)
     est = make_forest(params).fit(X, y)
-    return Forest.from_sklearn(est), centre, g
+    return Forest.from_sklearn(est), centre, g, offset
 
 
 def group_importances(forest: Forest, groups: Sequence[str]) -> list[tuple[str, float]]:
@@ -194,8 +212,9 @@ def top_importances(forest: Forest, names: Sequence[str], top: int) -> list[tupl
 
 def train_window(utterances: Sequence[Utterance], params: EnsembleParams,
                  channels: Sequence[str] | None = None, job: Job | None = None,
-                 database_version=None) -> WindowModel:
-    """Fit the window forest on the measured frames of the utterances."""
+                 database_version=None, keep: dict | None = None) -> WindowModel:
+    """Fit the window forest on the measured frames of the utterances (`keep`: see
+    fit_with_gain; it also receives the utterance ids in their order as "ids")."""
     params = params.validate()
     job = job or Job()
     utts = [u for u in utterances if u.alignment is not None and u.features is not None
@@ -219,7 +238,10 @@ def train_window(utterances: Sequence[Utterance], params: EnsembleParams,
         raise BadInput("the training utterances have no measured frames inside their phones")
     remove, offset = utterance_offsets(ys, params.normalise)
     ys = [v - r[None, :] for v, r in zip(ys, remove)]
-    forest, centre, gain = fit_with_gain(params, Xs, ys, len(chans), job, "window")
+    forest, centre, gain, resid = fit_with_gain(params, Xs, ys, len(chans), job, "window", keep)
+    if keep is not None:
+        keep["ids"] = list(ids)
+    offset = offset + resid
     job.step(3, 3, f"window: {len(chans)}/{len(chans)} channels trained")
     n_rows = sum(len(x) for x in Xs)
     rec = training_record(ids, chans, "frames", frame_values(utts, chans), database_version,
