@@ -26,10 +26,12 @@ ALGO_STYLE = {
     "ss-cart": (PALETTE[2], "solid"), "dtr": (PALETTE[3], "dashed"),
     "static": ((110, 110, 110), "dotted"), "window": (PALETTE[4], "solid"),
     "trivi-forest": (PALETTE[5 % len(PALETTE)], "solid"),
+    "blend": (PALETTE[6 % len(PALETTE)], "solid"),
 }
 LABELS = {"md-cart": "MD-CART (thesis)", "km-cart": "KM-CART (thesis)",
           "ss-cart": "SS-CART (thesis)", "dtr": "DecisionTreeRegressor", "static": "static viseme",
-          "window": "context window", "trivi-forest": "triviseme forest"}
+          "window": "context window", "trivi-forest": "triviseme forest",
+          "blend": "blend (window + triviseme forest)"}
 METRIC_COLUMNS = ("rmse", "rmse_std", "rmse_offset", "rmse_offset_std", "r2", "r2_std", "r",
                   "r_std", "uai", "uai_std")
 

@@ -29,6 +29,10 @@ from ..synthesis import DEFAULT_BETA
 
 PARTS: tuple[str, ...] = ("window", "trivi-forest")
 """The component families, in the order of the weights (w: window, 1 - w: trivi-forest)."""
+WINDOW_OCCUPANCY_FACTOR = 4
+"""The window component tries min_occupancy and this many times it on the held-out halves
+(real speech with noisy landmarks wants bigger leaves than clean synthetic speech) and keeps
+the one of the lower held-out error."""
 MIN_FRAMES = 10
 """Fewer held-out frames than this for a channel: equal weights (nothing to measure on)."""
 
@@ -166,7 +170,8 @@ def train_blend(utterances: Sequence[Utterance], params: BlendParams, db: Viseme
                        where="channels")
     from .workflow import sub_job
     win = train_window(utterances, wp, chans, sub_job(job, 0.0, 0.6, "blend: "),
-                       database_version, keep=kw)
+                       database_version, keep=kw,
+                       occupancies=(WINDOW_OCCUPANCY_FACTOR * int(params.min_occupancy),))
     tri = train_trivi(utterances, tp, db, sub_job(job, 0.6, 0.9, "blend: "), database_version,
                       keep=kt)
     job.step(900, 1000, "blend: measuring the weights on held-out halves")

@@ -44,7 +44,7 @@ _FAMILIES: tuple[Family, ...] = (
            "the thesis's tree: splits maximise the regularised sum-of-squares criterion"),
     Family("window", "context window (ExtraTrees)", "new", EnsembleParams,
            {"n_estimators": 40, "min_occupancy": 2, "max_features": 0.3, "train_rate": 50.0,
-            "normalise": "none"},
+            "normalise": "utterance-residual"},
            "frame model: the phonetic attributes of the phones active from -200 to +200 ms "
            "around each instant, its position in and the duration of its phone -> all "
            "channels at once, at any rate", needs_db=False),

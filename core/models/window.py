@@ -9,7 +9,7 @@ attributes (`unseen` says which).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
@@ -160,37 +160,64 @@ def vector(arrays: dict, key: str, n: int, h: Fields) -> np.ndarray:
 
 
 def fit_with_gain(params: EnsembleParams, Xs: list[np.ndarray], ys: list[np.ndarray],
-                  n_channels: int, job: Job, what: str, keep: dict | None = None):
+                  n_channels: int, job: Job, what: str, keep: dict | None = None,
+                  occupancies: Sequence[int] = ()):
     """(fitted forest, centre, gain, offset (C,)): the gain measured on held-out halves
     (core.models.gain); with normalise "utterance-residual" each training utterance's
     unexplained offset (from the same held-out predictions) is removed from its targets first,
     and `offset` (their mean) is to be added back. `keep`, when given, receives the two
-    half forests as "halves": [(indices of the utterances each predicts, Forest)]."""
+    half forests as "halves": [(indices of the utterances each predicts, Forest)].
+
+    With `occupancies`, each of these leaf sizes (and params.min_occupancy) is tried on the
+    halves and the one of the lowest held-out mean squared error is fitted; `keep` then also
+    receives "occupancy" (the chosen one) and "held_out_mse" ({occupancy: error})."""
     from .gain import gains, held_out_parts, residual_offsets
-    ys = [y.reshape(len(y), -1) for y in ys]
-    y = np.vstack(ys)
-    centre, g = y.mean(axis=0), np.ones(y.shape[1])
-    offset = np.zeros(n_channels)
+    ys0 = [y.reshape(len(y), -1) for y in ys]
     residual = params.normalise == "utterance-residual"
-    if params.articulation != "none" or residual or keep is not None:
-        job.step(1, 3, f"{what}: held-out predictions on halves of the training utterances")
+    tries = [int(params.min_occupancy)] + [int(o) for o in occupancies
+                                           if int(o) != int(params.min_occupancy)]
+
+    def on_halves(p: EnsembleParams):
+        ys_, y_ = ys0, np.vstack(ys0)
+        centre, g, offset = y_.mean(axis=0), np.ones(y_.shape[1]), np.zeros(n_channels)
         models: list = []
-        parts = held_out_parts(lambda a, b: make_forest(params).fit(a, b), Xs, ys, models)
-        if keep is not None:
-            keep["halves"] = [(idx, Forest.from_sklearn(m)) for idx, m in models]
+        parts = held_out_parts(lambda a, b: make_forest(p).fit(a, b), Xs, ys_, models)
+        mse = float("inf")
         if parts is not None:
             if residual:
-                offs = residual_offsets(parts, ys, n_channels)
+                offs = residual_offsets(parts, ys_, n_channels)
                 offset = np.mean(offs, axis=0)
-                per = y.shape[1] // n_channels
-                ys = [v - np.repeat(o - offset, per)[None, :] for v, o in zip(ys, offs)]
-                y = np.vstack(ys)
-            if params.articulation != "none":
-                centre, g = gains(np.vstack(parts), y, n_channels, params.articulation)
-    job.step(2, 3, f"{what}: fitting {params.n_estimators} trees on {len(y)} rows")
-    X = np.vstack(Xs)
-    est = make_forest(params).fit(X, y)
-    return Forest.from_sklearn(est), centre, g, offset
+                per = y_.shape[1] // n_channels
+                ys_ = [v - np.repeat(o - offset, per)[None, :] for v, o in zip(ys_, offs)]
+                y_ = np.vstack(ys_)
+            P = np.vstack(parts)
+            if p.articulation != "none":
+                centre, g = gains(P, y_, n_channels, p.articulation)
+            mse = float(np.mean((centre + g * (P - centre) - y_) ** 2))
+        return {"params": p, "models": models, "ys": ys_, "y": y_, "centre": centre, "g": g,
+                "offset": offset, "mse": mse}
+
+    need = params.articulation != "none" or residual or keep is not None or len(tries) > 1
+    if need:
+        done = []
+        for k, occ in enumerate(tries):
+            job.step(1, 3, f"{what}: held-out predictions on halves of the training utterances"
+                     + (f" (occupancy {occ})" if len(tries) > 1 else ""))
+            done.append(on_halves(replace(params, min_occupancy=occ)))
+        best = min(done, key=lambda d: d["mse"])     # ties: the first (params' own) wins
+        if keep is not None:
+            keep["halves"] = [(idx, Forest.from_sklearn(m)) for idx, m in best["models"]]
+            if len(tries) > 1:
+                keep["occupancy"] = int(best["params"].min_occupancy)
+                keep["held_out_mse"] = {int(d["params"].min_occupancy): d["mse"] for d in done}
+    else:
+        y0 = np.vstack(ys0)
+        best = {"params": params, "y": y0, "centre": y0.mean(axis=0),
+                "g": np.ones(y0.shape[1]), "offset": np.zeros(n_channels)}
+    p, y = best["params"], best["y"]
+    job.step(2, 3, f"{what}: fitting {p.n_estimators} trees on {len(y)} rows")
+    est = make_forest(p).fit(np.vstack(Xs), y)
+    return Forest.from_sklearn(est), best["centre"], best["g"], best["offset"]
 
 
 def group_importances(forest: Forest, groups: Sequence[str]) -> list[tuple[str, float]]:
@@ -212,9 +239,11 @@ def top_importances(forest: Forest, names: Sequence[str], top: int) -> list[tupl
 
 def train_window(utterances: Sequence[Utterance], params: EnsembleParams,
                  channels: Sequence[str] | None = None, job: Job | None = None,
-                 database_version=None, keep: dict | None = None) -> WindowModel:
-    """Fit the window forest on the measured frames of the utterances (`keep`: see
-    fit_with_gain; it also receives the utterance ids in their order as "ids")."""
+                 database_version=None, keep: dict | None = None,
+                 occupancies: Sequence[int] = ()) -> WindowModel:
+    """Fit the window forest on the measured frames of the utterances (`keep`, `occupancies`:
+    see fit_with_gain; `keep` also receives the utterance ids in their order as "ids"; the
+    model records the occupancy chosen and the held-out errors behind the choice)."""
     params = params.validate()
     job = job or Job()
     utts = [u for u in utterances if u.alignment is not None and u.features is not None
@@ -238,13 +267,21 @@ def train_window(utterances: Sequence[Utterance], params: EnsembleParams,
         raise BadInput("the training utterances have no measured frames inside their phones")
     remove, offset = utterance_offsets(ys, params.normalise)
     ys = [v - r[None, :] for v, r in zip(ys, remove)]
-    forest, centre, gain, resid = fit_with_gain(params, Xs, ys, len(chans), job, "window", keep)
+    if occupancies and keep is None:
+        keep = {}
+    forest, centre, gain, resid = fit_with_gain(params, Xs, ys, len(chans), job, "window", keep,
+                                                occupancies)
+    extra = {}
     if keep is not None:
         keep["ids"] = list(ids)
+        if "occupancy" in keep:
+            params = replace(params, min_occupancy=int(keep["occupancy"]))
+            extra["occupancy_on_halves"] = {str(k): round(float(v), 8)
+                                            for k, v in keep["held_out_mse"].items()}
     offset = offset + resid
     job.step(3, 3, f"window: {len(chans)}/{len(chans)} channels trained")
     n_rows = sum(len(x) for x in Xs)
     rec = training_record(ids, chans, "frames", frame_values(utts, chans), database_version,
-                          n_rows=int(n_rows))
+                          n_rows=int(n_rows), **extra)
     return WindowModel("window", params, chans, rec, [], forest, offset, centre, gain,
                        WINDOW_OFFSETS, tuple(sorted(seen)))
