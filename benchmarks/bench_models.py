@@ -100,6 +100,13 @@ def run_corpus(name: str, path: Path, families, sets, protocols=("thesis", "rest
                    **ev.summary()}
             if proto == "thesis":
                 row["x_rt_25"], row["x_rt_grid"] = synth_speed(model, test)
+            if alg == "blend":
+                row["note"] = (f"blend ({proto}): window weight per channel "
+                               + " ".join(f"{c}={w:.2f}" for c, w in
+                                          zip(model.channels, model.weight))
+                               + f"; window occupancy {model.window.params.min_occupancy} "
+                               f"(held-out MSE on halves "
+                               f"{model.window.training.get('occupancy_on_halves')})")
             rows.append(row)
             print(f"  trained {proto}/{alg} in {cpu:.1f} s CPU", file=sys.stderr, flush=True)
     print_table(rows)
@@ -123,6 +130,9 @@ def print_table(rows: list[dict]) -> None:
                   f"{r['r']:7.3f}{r['uai']:7.3f}{r['train_cpu_s']:9.1f}{rt}")
     print("(* = best; training is CPU seconds of one thread; ×RT = seconds of speech per "
           "second of synthesis CPU)")
+    for r in rows:
+        if r.get("note"):
+            print(r["note"])
 
 
 def main(argv=None) -> int:

@@ -45,8 +45,8 @@ def register(sub) -> None:
     p = sub.add_parser("train", help="train a model (default: best = the suite's choice)",
                        description="Train a model on the training utterances: the thesis's "
                                    "md-cart, km-cart, ss-cart (one tree per channel), the "
-                                   "context-window or triviseme forests, or the baselines "
-                                   f"(dtr, static). `best` is {BEST} (docs/models.md). "
+                                   "context-window or triviseme forests, their blend, or the "
+                                   f"baselines (dtr, static). `best` is {BEST} (docs/models.md). "
                                    "Settings a family does not have are ignored; unset "
                                    "ones take the family's default.")
     _source_args(p)
@@ -61,7 +61,7 @@ def register(sub) -> None:
                    help=f"SS-CART regulariser, relative to the root variance (default "
                         f"{tp.eps_rel:g})")
     p.add_argument("--n-estimators", type=int, default=None, metavar="N",
-                   help="forests: number of trees")
+                   help="forests: number of trees (blend: of each component; 0 = their defaults)")
     p.add_argument("--max-features", type=float, default=None, metavar="F",
                    help="forests: fraction of the features tried per split")
     p.add_argument("--train-rate", type=float, default=None, metavar="HZ",

@@ -69,7 +69,7 @@ BASELINES: tuple[str, ...] = tuple(f.name for f in _FAMILIES if f.kind == "basel
 NEW: tuple[str, ...] = tuple(f.name for f in _FAMILIES if f.kind == "new")
 
 BEST_ALIAS = "best"
-BEST = "window"
+BEST = "blend"
 """The family `best` stands for, chosen by the experiment suite (figures in docs/models.md)."""
 NAMES: tuple[str, ...] = (BEST_ALIAS,) + ALGORITHMS
 """Everything `--algorithm` accepts."""

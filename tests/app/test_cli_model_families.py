@@ -78,7 +78,8 @@ def test_synth_evaluate_plot_export_take_a_window_model(window, corpus, tmp_path
     ids.write_text("S_0004\n")
     assert run(["evaluate", str(window), str(corpus), "--ids", str(ids), "--quiet"]) == 0
     text = capsys.readouterr().out
-    assert "context window" in text and "seen in training" not in text
+    from core.models import BEST, FAMILIES
+    assert FAMILIES[BEST].label in text and "seen in training" not in text
     assert run(["plot-fit", str(window), str(corpus), "--utterance", "S_0004", "--channel",
                 "bottom_y", "-o", str(tmp_path / "fit.png"), "--size", "400x200"]) == 0
     assert (tmp_path / "fit.png").stat().st_size > 1000

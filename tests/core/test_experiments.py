@@ -115,7 +115,8 @@ def test_experiment_suite_writes_records_and_tables(small_utts, tmp_path):
                            sizes=(1, 3), max_folds=2, ensemble_occupancy=(2, 8),
                            ensemble_folds=1, widen=0,
                            family_params={"window": {"n_estimators": 3, "train_rate": 0.0},
-                                          "trivi-forest": {"n_estimators": 3}})
+                                          "trivi-forest": {"n_estimators": 3},
+                                          "blend": {"n_estimators": 3}})
     outs = run_experiment("all", small_utts, tmp_path, cfg)
     kinds = [o.kind for o in outs]
     assert kinds == ["training-size", "sweep-occupancy", "sweep-improvement", "final"]
@@ -140,12 +141,13 @@ def test_experiment_suite_writes_records_and_tables(small_utts, tmp_path):
     rows = fin["rows"]
     thesis = [r for r in rows if r["protocol"] == "thesis"]
     assert {(r["algorithm"], r["setting"]) for r in thesis} == \
-        {(a, s) for a in ("md-cart", "km-cart", "ss-cart", "window", "trivi-forest", "dtr")
+        {(a, s) for a in ("md-cart", "km-cart", "ss-cart", "window", "trivi-forest", "blend",
+                          "dtr")
          for s in ("default", "tuned")} | {("static", "default")}
     assert {r["protocol"] for r in rows} == {"thesis", "rest-pose"}
     assert set(fin["protocols"]) == {"thesis", "rest-pose"}
     assert fin["normalisation_reference"] == f"{len(split.train)} training utterances"
-    for alg in ("window", "trivi-forest"):          # the forests ran their own (small) sweep
+    for alg in ("window", "trivi-forest", "blend"):   # the forests ran their own (small) sweep
         assert [r["min_occupancy"] for r in rec["rows"] if r["algorithm"] == alg] == [2, 8]
         assert all(r["n_eval"] == len(split.subsets[0]) for r in rec["rows"]
                    if r["algorithm"] == alg)
