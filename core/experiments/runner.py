@@ -246,7 +246,7 @@ def view_leaves(view: ThresholdView, k: int) -> float:
 
 
 TASK_WEIGHT = {"ss-cart": 1.3, "km-cart": 1.0, "md-cart": 1.0, "dtr": 0.15, "static": 0.02,
-               "window": 26.0, "trivi-forest": 7.5, "blend": 34.0}
+               "window": 26.0, "trivi-forest": 7.5, "blend": 46.0}
 """Relative training cost of the algorithms at the same size and occupancy (measured)."""
 
 

@@ -316,7 +316,9 @@ def test_training_while_another_tab_is_shown(models_ws, qtbot):
     else:                                # a forest: which offsets and attributes matter
         assert ws.importance.isVisible() and not ws.tree_browser.isVisible()
         groups = dict(ws.importance.groups)
-        assert "+0 ms" in groups and "timing" in groups
+        # (the blend prefixes each component's groups: "window +0 ms", "trivi durations")
+        assert any(g.endswith("+0 ms") for g in groups) and any(g.endswith("timing")
+                                                               for g in groups)
         assert abs(sum(groups.values()) - 1.0) < 1e-6 and ws.importance.features
         assert ws.tree_box.title() == "What the model uses"
         assert "where in the context" in ws.importance.label.text()
