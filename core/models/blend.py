@@ -10,7 +10,9 @@ w of the window model is the least-squares one, clipped to [0, 1]:
     w = <a - b, y - b> / <a - b, a - b>   (a: window, b: triviseme forest, y: measured)
 
 over the measured frames of all training utterances. So w = 1 or 0 is the choice of one
-component, and whatever lies between is their stack (no test utterance takes part).
+component, and whatever lies between is their stack (no test utterance takes part). A mean of
+two imperfectly correlated tracks moves less than either, so the mix gets its own articulation
+gain, measured on the same held-out tracks ("matched", core.models.gain).
 """
 from __future__ import annotations
 
@@ -44,6 +46,8 @@ class BlendModel(ModelBase):
     window: object = None                    # WindowModel
     trivi: object = None                     # TrivisemeForest
     weight: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (C,) of the window
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (C,) gain centre
+    gain: np.ndarray = field(default_factory=lambda: np.zeros(0))     # (C,) articulation gain
 
     def unseen(self, phones: Sequence[Interval]) -> list[str]:
         """Labels of phones the training data never held (predicted from their attributes)."""
@@ -52,15 +56,17 @@ class BlendModel(ModelBase):
     def synthesise_track(self, phones: Sequence[Interval], rate: float = 25.0,
                          beta: float = DEFAULT_BETA, times: np.ndarray | None = None) -> FeatureTrack:
         """The weighted mean of the two components' tracks (a component of weight 0 is
-        skipped)."""
+        skipped), stretched about the centre by the blend's articulation gain."""
         w = self.weight
         first = self.window if (w > 0).any() else self.trivi
         a = first.synthesise_track(phones, rate=rate, beta=beta, times=times)
         if first is self.trivi or (w >= 1).all():
-            return FeatureTrack(self.channels, a.times, a.values)
-        b = self.trivi.synthesise_track(phones, rate=rate, beta=beta, times=a.times)
-        return FeatureTrack(self.channels, a.times, w[None, :] * a.values
-                            + (1.0 - w[None, :]) * b.values)
+            mix = a.values
+        else:
+            b = self.trivi.synthesise_track(phones, rate=rate, beta=beta, times=a.times)
+            mix = w[None, :] * a.values + (1.0 - w[None, :]) * b.values
+        return FeatureTrack(self.channels, a.times,
+                            self.centre[None, :] + self.gain[None, :] * (mix - self.centre))
 
     def importance_groups(self) -> list[tuple[str, float]]:
         """Both components' group shares, scaled by their mean weight."""
@@ -78,7 +84,8 @@ class BlendModel(ModelBase):
 
     def to_file(self) -> tuple[dict, dict[str, np.ndarray]]:
         h = self.header()
-        arrays = {"weight": np.asarray(self.weight, dtype=np.float64)}
+        arrays = {k: np.asarray(getattr(self, k), dtype=np.float64)
+                  for k in ("weight", "centre", "gain")}
         parts = {}
         for name, m in zip(PARTS, (self.window, self.trivi)):
             ph, pa = m.to_file()
@@ -103,13 +110,16 @@ class BlendModel(ModelBase):
             if tuple(m.channels) != tuple(common["channels"]):
                 parts.fail(name, "the component predicts other channels than the blend")
             models.append(m)
-        w = vector(arrays, "weight", len(common["channels"]), h)
-        if ((w < 0) | (w > 1)).any():
+        vec = {k: vector(arrays, k, len(common["channels"]), h)
+               for k in ("weight", "centre", "gain")}
+        if ((vec["weight"] < 0) | (vec["weight"] > 1)).any():
             h.fail("weight", "weights must lie in [0, 1]")
-        known = {"weight"} | {k for k in arrays if k.startswith(tuple(p + "." for p in PARTS))}
+        if (vec["gain"] < 0).any():
+            h.fail("gain", "gains must not be negative")
+        known = set(vec) | {k for k in arrays if k.startswith(tuple(p + "." for p in PARTS))}
         if set(arrays) - known:
             raise ModelError(f"unexpected arrays {sorted(set(arrays) - known)}", file=file)
-        return cls(**common, window=models[0], trivi=models[1], weight=w)
+        return cls(**common, window=models[0], trivi=models[1], **vec)
 
 
 def _merge(a: list, b: list, wa: float, sort: bool) -> list[tuple[str, float]]:
@@ -187,11 +197,19 @@ def train_blend(utterances: Sequence[Utterance], params: BlendParams, db: Viseme
         a.append(hw.synthesise_track(ph, times=t).values)
         b.append(ht.synthesise_track(ph, times=t).values)
         y.append(v)
-    w = weights(a, b, y) if y else np.full(len(chans), 0.5)
+    C = len(chans)
+    w = weights(a, b, y) if y else np.full(C, 0.5)
+    centre, g = np.zeros(C), np.ones(C)
+    if y:                                    # the mix is flatter than either component
+        from .gain import gains
+        A, B, Y = (np.vstack(v) for v in (a, b, y))
+        ok = np.isfinite(A).all(axis=1) & np.isfinite(B).all(axis=1) & np.isfinite(Y).all(axis=1)
+        if ok.sum() >= MIN_FRAMES:
+            centre, g = gains(w * A[ok] + (1 - w) * B[ok], Y[ok], C, "matched")
     job.step(1000, 1000, f"blend: window weights {', '.join(f'{x:.2f}' for x in w)}")
     rec = dict(win.training)
     rec["utterances"] = sorted(set(win.training["utterances"]) | set(tri.training["utterances"]))
     rec["n_trivisemes"] = tri.training.get("n_trivisemes", 0)
     rec["weights_from"] = f"held-out halves of {len(y)} training utterances"
     return BlendModel("blend", params, chans, rec, list(win.warnings) + list(tri.warnings),
-                      win, tri, w)
+                      win, tri, w, centre, g)

@@ -72,7 +72,7 @@ def test_residual_normalisation_trains_and_stores_its_offset(utts, tmp_path):
         make_params("window", normalise="z-score")
 
 
-def test_blend_is_the_weighted_mean_of_its_components(blend, utts):
+def test_blend_is_the_weighted_mean_of_its_components_with_its_gain(blend, utts):
     w = blend.weight
     assert w.shape == (7,) and ((w >= 0) & (w <= 1)).all()
     assert "held-out halves of 6 training utterances" == blend.training["weights_from"]
@@ -82,7 +82,9 @@ def test_blend_is_the_weighted_mean_of_its_components(blend, utts):
     mix = blend.synthesise_track(ph, times=t).values
     a = blend.window.synthesise_track(ph, times=t).values
     b = blend.trivi.synthesise_track(ph, times=t).values
-    np.testing.assert_allclose(mix, w * a + (1 - w) * b)
+    c, g = blend.centre, blend.gain
+    assert g.shape == (7,) and (g >= 0).all() and np.isfinite(c).all()
+    np.testing.assert_allclose(mix, c + g * (w * a + (1 - w) * b - c))
     g = dict(blend.importance_groups())
     assert any(k.startswith("window ") for k in g) and any(k.startswith("trivi ") for k in g)
     assert abs(sum(g.values()) - 1) < 1e-9
@@ -112,6 +114,8 @@ def test_blend_file_round_trip_and_edited_files(blend, utts, tmp_path):
                                   blend.synthesise_track(ph).values)
     bad = [
         lambda h, a: a.__setitem__("weight", a["weight"] + 2.0),        # weight outside [0, 1]
+        lambda h, a: a.__setitem__("gain", -a["gain"] - 1.0),             # a negative gain
+        lambda h, a: a.pop("centre"),
         lambda h, a: a.pop("trivi-forest.gain"),                         # a component damaged
         lambda h, a: h["parts"].pop("window"),
         lambda h, a: h["parts"]["window"].__setitem__("channels", ["x"] * 7),
