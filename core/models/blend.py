@@ -11,8 +11,10 @@ w of the window model is the least-squares one, clipped to [0, 1]:
 
 over the measured frames of all training utterances. So w = 1 or 0 is the choice of one
 component, and whatever lies between is their stack (no test utterance takes part). A mean of
-two imperfectly correlated tracks moves less than either, so the mix gets its own articulation
-gain, measured on the same held-out tracks ("matched", core.models.gain).
+two imperfectly correlated tracks moves less than either; `articulation` can give the mix its
+own gain, measured on the same held-out tracks (core.models.gain). Its default, "none", won
+the inner CV on training folds (benchmarks/results/models_cv.txt): the half forests are
+flatter than the full ones, so a gain measured on them overshoots.
 """
 from __future__ import annotations
 
@@ -200,12 +202,12 @@ def train_blend(utterances: Sequence[Utterance], params: BlendParams, db: Viseme
     C = len(chans)
     w = weights(a, b, y) if y else np.full(C, 0.5)
     centre, g = np.zeros(C), np.ones(C)
-    if y:                                    # the mix is flatter than either component
+    if y and params.articulation != "none":  # the mix is flatter than either component
         from .gain import gains
         A, B, Y = (np.vstack(v) for v in (a, b, y))
         ok = np.isfinite(A).all(axis=1) & np.isfinite(B).all(axis=1) & np.isfinite(Y).all(axis=1)
         if ok.sum() >= MIN_FRAMES:
-            centre, g = gains(w * A[ok] + (1 - w) * B[ok], Y[ok], C, "matched")
+            centre, g = gains(w * A[ok] + (1 - w) * B[ok], Y[ok], C, params.articulation)
     job.step(1000, 1000, f"blend: window weights {', '.join(f'{x:.2f}' for x in w)}")
     rec = dict(win.training)
     rec["utterances"] = sorted(set(win.training["utterances"]) | set(tri.training["utterances"]))

@@ -107,17 +107,21 @@ class BlendParams:
     min_occupancy: int = 2
     seed: int = 0
     n_estimators: int = 0                    # trees of each component (0: their defaults)
+    articulation: Articulation = "none"      # the mix's own gain (the components keep theirs)
 
     def validate(self) -> "BlendParams":
         """Return self, or raise BadInput naming the setting that is out of range."""
         _int("min_occupancy", self.min_occupancy, 1, MAX_OCCUPANCY)
         _int("seed", self.seed, 0, 2 ** 32 - 1)
         _int("n_estimators", self.n_estimators, 0, MAX_ESTIMATORS)
+        if self.articulation not in ARTICULATION:
+            raise BadInput(f"articulation must be one of {', '.join(ARTICULATION)}, got "
+                           f"{self.articulation!r}", where="articulation")
         return self
 
     def as_dict(self) -> dict:
         return {"min_occupancy": int(self.min_occupancy), "seed": int(self.seed),
-                "n_estimators": int(self.n_estimators)}
+                "n_estimators": int(self.n_estimators), "articulation": str(self.articulation)}
 
 
 @dataclass(frozen=True)

@@ -128,3 +128,16 @@ def test_blend_file_round_trip_and_edited_files(blend, utts, tmp_path):
     with pytest.raises(BadInput, match="n_estimators"):
         make_params("blend", n_estimators=-1)
     assert json.loads(json.dumps(blend.params.as_dict())) == blend.params.as_dict()
+
+
+def test_blend_gain_is_measured_only_when_asked(blend, utts):
+    assert blend.params.articulation == "none" and (blend.gain == 1).all()
+    m = train_model("blend", utts[:6], make_params("blend", n_estimators=4,
+                                                   articulation="calibrated"))
+    assert m.params.articulation == "calibrated" and not np.allclose(m.gain, 1.0)
+    ph = utts[6].alignment.phones
+    w, c, g = m.weight, m.centre, m.gain
+    mix = w * m.window.synthesise_track(ph).values + (1 - w) * m.trivi.synthesise_track(ph).values
+    np.testing.assert_allclose(m.synthesise_track(ph).values, c + g * (mix - c))
+    with pytest.raises(BadInput, match="articulation"):
+        make_params("blend", articulation="loud")
