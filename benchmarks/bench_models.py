@@ -101,7 +101,7 @@ def run_corpus(name: str, path: Path, families, sets, protocols=("thesis", "rest
             if proto == "thesis":
                 row["x_rt_25"], row["x_rt_grid"] = synth_speed(model, test)
             if alg == "blend":
-                row["note"] = (f"blend ({proto}): window weight per channel "
+                row["note"] = (f"blend ({proto}): UAI {row['uai']:.4f}; window weight per channel "
                                + " ".join(f"{c}={w:.2f}" for c, w in
                                           zip(model.channels, model.weight))
                                + f"; window occupancy {model.window.params.min_occupancy} "
