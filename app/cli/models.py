@@ -67,11 +67,13 @@ def register(sub) -> None:
     p.add_argument("--train-rate", type=float, default=None, metavar="HZ",
                    help="window: training instants per second (0 = the measured frames)")
     p.add_argument("--normalise", default=None, choices=NORMALISE,
-                   help=f"forests: per-utterance normalisation inside training (training "
-                        f"utterances only; default {ep.normalise})")
+                   help="forests: per-utterance normalisation inside training (training "
+                        "utterances only; defaults: window utterance-residual, trivi-forest "
+                        "utterance-mean)")
     p.add_argument("--articulation", default=None, choices=ARTICULATION,
                    help=f"forests: articulation gain measured on held-out halves of the "
-                        f"training data (default {ep.articulation})")
+                        f"training data (default {ep.articulation}; blend: the mix's own, "
+                        f"default none)")
     p.add_argument("--seed", type=int, default=None,
                    help="seed recorded with the model and used by the forests (default 0; the "
                         "same data, settings and seed give the same model)")
