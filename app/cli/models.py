@@ -45,8 +45,8 @@ def register(sub) -> None:
     p = sub.add_parser("train", help="train a model (default: best = the suite's choice)",
                        description="Train a model on the training utterances: the thesis's "
                                    "md-cart, km-cart, ss-cart (one tree per channel), the "
-                                   "context-window or triviseme forests, or the baselines "
-                                   f"(dtr, static). `best` is {BEST} (docs/models.md). "
+                                   "context-window or triviseme forests, their blend, or the "
+                                   f"baselines (dtr, static). `best` is {BEST} (docs/models.md). "
                                    "Settings a family does not have are ignored; unset "
                                    "ones take the family's default.")
     _source_args(p)
@@ -61,17 +61,19 @@ def register(sub) -> None:
                    help=f"SS-CART regulariser, relative to the root variance (default "
                         f"{tp.eps_rel:g})")
     p.add_argument("--n-estimators", type=int, default=None, metavar="N",
-                   help="forests: number of trees")
+                   help="forests: number of trees (blend: of each component; 0 = their defaults)")
     p.add_argument("--max-features", type=float, default=None, metavar="F",
                    help="forests: fraction of the features tried per split")
     p.add_argument("--train-rate", type=float, default=None, metavar="HZ",
                    help="window: training instants per second (0 = the measured frames)")
     p.add_argument("--normalise", default=None, choices=NORMALISE,
-                   help=f"forests: per-utterance normalisation inside training (training "
-                        f"utterances only; default {ep.normalise})")
+                   help="forests: per-utterance normalisation inside training (training "
+                        "utterances only; defaults: window utterance-residual, trivi-forest "
+                        "utterance-mean)")
     p.add_argument("--articulation", default=None, choices=ARTICULATION,
                    help=f"forests: articulation gain measured on held-out halves of the "
-                        f"training data (default {ep.articulation})")
+                        f"training data (default {ep.articulation}; blend: the mix's own, "
+                        f"default none)")
     p.add_argument("--seed", type=int, default=None,
                    help="seed recorded with the model and used by the forests (default 0; the "
                         "same data, settings and seed give the same model)")
