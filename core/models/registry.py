@@ -10,7 +10,7 @@ from typing import Literal
 
 from ..errors import BadInput
 from ..trees import TreeParams
-from .params import BaselineParams, EnsembleParams, NoParams
+from .params import BaselineParams, BlendParams, EnsembleParams, NoParams
 
 Kind = Literal["thesis", "baseline", "new"]
 
@@ -44,7 +44,7 @@ _FAMILIES: tuple[Family, ...] = (
            "the thesis's tree: splits maximise the regularised sum-of-squares criterion"),
     Family("window", "context window (ExtraTrees)", "new", EnsembleParams,
            {"n_estimators": 40, "min_occupancy": 2, "max_features": 0.3, "train_rate": 50.0,
-            "normalise": "none"},
+            "normalise": "utterance-residual"},
            "frame model: the phonetic attributes of the phones active from -200 to +200 ms "
            "around each instant, its position in and the duration of its phone -> all "
            "channels at once, at any rate", needs_db=False),
@@ -52,6 +52,9 @@ _FAMILIES: tuple[Family, ...] = (
            {"n_estimators": 30, "min_occupancy": 2, "max_features": 0.5},
            "dynamic visemes predicted from +/-2 phones of context and their durations, "
            "blended like the trees' visemes"),
+    Family("blend", "blend of window and trivi-forest (weights by CV)", "new", BlendParams, {},
+           "the context-window model and the triviseme forest averaged per channel, the "
+           "weights measured on held-out halves of the training utterances"),
     Family("dtr", "DecisionTreeRegressor (baseline)", "baseline", BaselineParams, {},
            "scikit-learn's regression tree on one-hot triphone context (the peer)"),
     Family("static", "static viseme (baseline)", "baseline", NoParams, {},
@@ -66,7 +69,7 @@ BASELINES: tuple[str, ...] = tuple(f.name for f in _FAMILIES if f.kind == "basel
 NEW: tuple[str, ...] = tuple(f.name for f in _FAMILIES if f.kind == "new")
 
 BEST_ALIAS = "best"
-BEST = "window"
+BEST = "blend"
 """The family `best` stands for, chosen by the experiment suite (figures in docs/models.md)."""
 NAMES: tuple[str, ...] = (BEST_ALIAS,) + ALGORITHMS
 """Everything `--algorithm` accepts."""
