@@ -14,7 +14,9 @@ def register(sub) -> None:
                        description="Align AUDIO to its transcript (phones, words and "
                                    "phone-confidence tiers, X-SAMPA), or with --project align every "
                                    "recording that has a transcript but no alignment (in parallel "
-                                   "with --jobs; an existing alignment is kept unless --replace).")
+                                   "with --jobs; an existing alignment is kept unless --replace). "
+                                   "--calibrate first learns the project's labelling convention "
+                                   "from its hand-made alignments (docs/alignment-calibration.md).")
     p.add_argument("audio", nargs="?", help="audio file (any rate; resampled to 16 kHz mono)")
     p.add_argument("--text", help="the transcript")
     p.add_argument("-o", "--output", help="output TextGrid")
@@ -25,24 +27,69 @@ def register(sub) -> None:
     p.add_argument("--replace", action="store_true",
                    help="with --project: also align recordings that already have an alignment, "
                         "replacing it even if it was imported or edited by hand")
+    p.add_argument("--calibrate", action="store_true",
+                   help="with --project: learn the project's labelling convention from its "
+                        "alignments made or corrected by hand (they are aligned again "
+                        "automatically and compared, per boundary class; at least 3 recordings "
+                        "and 30 boundaries), store it in the project, print the shifts, then "
+                        "align the pending recordings with it")
+    p.add_argument("--calibration", metavar="CAL.json",
+                   help="apply this calibration file (written by --write-calibration) to the "
+                        "automatic boundaries, for AUDIO or with --project")
+    p.add_argument("--write-calibration", metavar="CAL.json",
+                   help="with --calibrate: also write the fitted calibration to this JSON file")
+    p.add_argument("--shrinkage", type=float, default=None, metavar="K",
+                   help="with --calibrate: a class of n boundaries gets weight n/(n+K) on its "
+                        "own median, the rest from all boundaries together (default 10)")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.set_defaults(func=run_align)
 
 
 def run_align(args) -> int:
     from core.alignment import align_audio, read_pronunciations
+    from core.alignment.calibrate import DEFAULT_PRIOR, Calibration
     from core.errors import BadInput
 
+    if (args.write_calibration or args.shrinkage is not None) and not args.calibrate:
+        raise BadInput("--write-calibration and --shrinkage go with --project P --calibrate")
+    if args.calibrate and not args.project:
+        raise BadInput("--calibrate needs --project P (it learns from the project's hand-made "
+                       "alignments)")
+    if args.shrinkage is not None and args.shrinkage < 0:
+        raise BadInput(f"--shrinkage must be at least 0 (got {args.shrinkage})")
     pron = read_pronunciations(args.pron) if args.pron else None
     if args.project:
-        from core.alignment.project import align_project
+        from core.alignment.project import align_project, fit_project_calibration
         from core.store import Project
         if args.jobs < 1:
             raise BadInput(f"--jobs must be at least 1 (got {args.jobs})")
+        if args.calibrate and args.calibration:
+            raise BadInput("give either --calibrate (fit from the project) or --calibration "
+                           "CAL.json, not both")
+        calibration = Calibration.load(args.calibration) if args.calibration else None
         with Project.open(args.project) as project:
             project.verify()
+            if args.calibrate:
+                calibration, fit_failed = fit_project_calibration(
+                    project, pron, job=cli_job("calibrate "), jobs=args.jobs,
+                    prior=DEFAULT_PRIOR if args.shrinkage is None else args.shrinkage)
+                project.set_alignment_calibration(calibration.to_json())
+                for rec_id, msg in fit_failed.items():
+                    print(f"warning: {rec_id}: not used for the calibration: {msg}",
+                          file=sys.stderr)
+                if args.write_calibration:
+                    calibration.save(args.write_calibration)
+                if not args.json:
+                    print(f"calibration from {calibration.n_recordings} hand-made alignment(s), "
+                          f"{calibration.n_boundaries} boundaries ({calibration.n_excluded} more "
+                          f"than {calibration.max_abs_s * 1000:.0f} ms off left out); shift "
+                          f"added to the automatic boundaries:")
+                    for line in calibration.describe():
+                        print("  " + line)
             summary = align_project(project, pron, job=cli_job("align "), jobs=args.jobs,
-                                    replace=args.replace)
+                                    replace=args.replace, calibration=calibration)
+        if calibration is not None:
+            summary["calibration"] = calibration.to_json()
         print(json.dumps(summary, indent=2) if args.json else
               f"aligned {len(summary['aligned'])} recording(s); "
               f"{len(summary['failed'])} failed; {len(summary['skipped'])} skipped",
@@ -61,7 +108,11 @@ def run_align(args) -> int:
     from core.fileio import atomic_path
     from core.textgrid_io import write_alignment
     output_file(args.output)
+    calibration = Calibration.load(args.calibration) if args.calibration else None
     alignment, report = align_audio(args.audio, args.text, pron, job=cli_job("align "))
+    if calibration is not None:
+        from core.alignment.calibrate import apply_calibration
+        alignment = apply_calibration(alignment, calibration)
     with atomic_path(args.output) as tmp:
         write_alignment(alignment, tmp)
     summary = {"audio": str(args.audio), "output": str(Path(args.output)),

@@ -10,6 +10,8 @@ from ..model import Alignment
 from .aligner import SAMPLE_RATE, AlignOptions, AlignReport, align_samples, \
     check_audio_covers_video, load_audio_16k
 from .batch import run_parallel
+from .calibrate import DEFAULT_PRIOR, Calibration, apply_calibration, check_enough, \
+    fit_calibration
 from .confidence import is_automatic
 
 
@@ -135,18 +137,53 @@ def align_pending(project, pronunciations: dict[str, str] | None = None,
     return done, failed
 
 
+def fit_project_calibration(project, pronunciations: dict[str, str] | None = None,
+                            job: Job | None = None, jobs: int = 1,
+                            prior: float = DEFAULT_PRIOR, by_direction: bool = False
+                            ) -> tuple[Calibration, dict[str, str]]:
+    """Fit the project's labelling convention: its hand-made alignments against automatic
+    alignments of the same recordings (aligned again, not stored). Returns (calibration,
+    {recording: why it could not be aligned}); BadInput when there are too few hand-made
+    alignments (core.alignment.calibrate.check_enough) and nothing is aligned then."""
+    ids = hand_made(project, [r.id for r in project.recordings()
+                              if r.transcript.strip() and r.audio])
+    hands = {r: project.load_alignment(r) for r in ids}
+    check_enough(len(ids), sum(max(len(a.phones) - 1, 0) for a in hands.values()))
+    done, failed, _ = align_batch(project, ids, pronunciations, job, jobs)
+    cal = fit_calibration([(hands[r], done[r]) for r in ids if r in done], prior=prior,
+                          by_direction=by_direction,
+                          source=f"hand-made alignments of {', '.join(r for r in ids if r in done)}")
+    check_enough(cal.n_recordings, cal.n_boundaries)
+    return cal, failed
+
+
 def align_project(project, pronunciations: dict[str, str] | None = None,
-                  job: Job | None = None, jobs: int = 1, replace: bool = False) -> dict:
+                  job: Job | None = None, jobs: int = 1, replace: bool = False,
+                  calibration: Calibration | None = None) -> dict:
     """Align the project's recordings (see plan_batch) and store each success; failures and
-    skipped recordings are reported. On cancel the finished ones are stored, then Cancelled."""
+    skipped recordings are reported. On cancel the finished ones are stored, then Cancelled.
+
+    With a `calibration`, every new alignment is calibrated (apply_calibration) before it is
+    stored, and a hand-made alignment is never replaced, even with `replace` (those are what a
+    calibration is fitted on)."""
     todo, skipped = plan_batch(project, replace)
+    if calibration is not None and replace:
+        for rec_id in hand_made(project, todo):
+            todo.remove(rec_id)
+            skipped[rec_id] = "has an alignment imported or edited by hand; kept (calibrating)"
+
+    def fix(alignments: dict[str, Alignment]) -> dict[str, Alignment]:
+        if calibration is None:
+            return alignments
+        return {r: apply_calibration(a, calibration) for r, a in alignments.items()}
     try:
         done, failed, warnings = align_batch(project, todo, pronunciations, job, jobs)
     except Cancelled as exc:
         with project.transaction():
-            for rec_id, alignment in exc.partial[0].items():
+            for rec_id, alignment in fix(exc.partial[0]).items():
                 project.save_alignment(rec_id, alignment)
         raise
+    done = fix(done)
     with project.transaction():
         for rec_id, alignment in done.items():
             project.save_alignment(rec_id, alignment)

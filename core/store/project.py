@@ -9,6 +9,7 @@ e.g. through a queued Qt signal, before touching widgets).
 from __future__ import annotations
 
 import contextlib
+import json
 import sqlite3
 import threading
 from contextlib import contextmanager
@@ -484,6 +485,26 @@ class Project:
     def load_alignment(self, rec_id: str) -> Alignment | None:
         with self._read() as con:
             return rc.load_alignment(con, rec_id)
+
+    def alignment_calibration(self) -> dict | None:
+        """The project's alignment calibration (core.alignment.calibrate JSON), None if unset."""
+        with self._read() as con:
+            row = con.execute("SELECT value FROM meta WHERE key = 'alignment_calibration'"
+                              ).fetchone()
+        if row is None:
+            return None
+        try:
+            return json.loads(row[0])
+        except ValueError:
+            return None
+
+    def set_alignment_calibration(self, calibration: dict | None) -> None:
+        """Store (or with None clear) the project's alignment calibration, in the meta table."""
+        with self._write() as con:
+            con.execute("DELETE FROM meta WHERE key = 'alignment_calibration'")
+            if calibration is not None:
+                con.execute("INSERT INTO meta (key, value) VALUES ('alignment_calibration', ?)",
+                            (json.dumps(calibration, ensure_ascii=False),))
 
     def save_features(self, rec_id: str, features: FeatureTrack | None) -> None:
         """Replace the feature track of a recording (None removes it)."""

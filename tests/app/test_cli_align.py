@@ -118,3 +118,66 @@ def test_batch_alignment_in_parallel_never_replaces_a_hand_edited_alignment(tmp_
     with Project.open(path) as p:
         assert is_automatic(p.load_alignment(ids[0]))                 # asked for: replaced
     assert run(["align", "--project", str(path), "--jobs", "0"]) == 2
+
+
+def _hand_made(path, ids):
+    """Give `ids` the corpus's reference TextGrid as an imported (hand-made) alignment."""
+    folder = shared_path("corpus", "vtl-speaker-a")
+    with Project.open(path) as p:
+        for r in ids:
+            p.save_alignment(r, read_alignment(folder / f"{r}.TextGrid"))
+
+
+def test_calibrate_refuses_with_too_few_hand_made_alignments(tmp_path, capsys):
+    path, ids = _vtl_project(tmp_path, 3)
+    _hand_made(path, ids[:2])
+    assert run(["align", "--project", str(path), "--calibrate"]) == 2
+    err = capsys.readouterr().err
+    assert "too few hand-made alignments" in err and "2 recording(s)" in err
+    with Project.open(path) as p:                      # nothing aligned, nothing stored
+        assert p.load_alignment(ids[2]) is None and p.alignment_calibration() is None
+    assert run(["align", "--project", str(path), "--write-calibration",
+                str(tmp_path / "c.json")]) == 2        # goes with --calibrate only
+    assert "--calibrate" in capsys.readouterr().err
+
+
+def test_calibrate_fits_stores_and_applies_the_project_convention(tmp_path, capsys):
+    from core.alignment.calibrate import CLASSES, Calibration
+    from core.alignment.confidence import is_automatic
+    path, ids = _vtl_project(tmp_path, 5)
+    _hand_made(path, ids[:3])
+    cal_file = tmp_path / "cal.json"
+    assert run(["align", "--project", str(path), "--calibrate", "--write-calibration",
+                str(cal_file), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert sorted(summary["aligned"]) == sorted(ids[3:])
+    cal = Calibration.load(cal_file)
+    assert cal.n_recordings == 3 and cal.n_boundaries >= 30
+    assert set(cal.classes) <= set(CLASSES)
+    assert sum(c.n for c in cal.classes.values()) == cal.n_boundaries
+    assert summary["calibration"] == cal.to_json()
+    # vtl-speaker-a's reference sits before the acoustic change: the fitted overall shift is
+    # negative (docs/alignment.md measures -7 ms on the whole corpus)
+    assert cal.overall.shift_s < 0
+    with Project.open(path) as p:
+        assert p.alignment_calibration() == cal.to_json()
+        calibrated = p.load_alignment(ids[3])
+        assert is_automatic(calibrated)                # still the aligner's, not a person's
+        for r in ids[:3]:                              # the hand-made ones are kept
+            assert not is_automatic(p.load_alignment(r))
+    # the same recording aligned without calibration, then with the file: the file's shifts
+    wav = shared_path("corpus", "vtl-speaker-a") / f"{ids[3]}.wav"
+    with Project.open(path) as p:
+        text = p.recording(ids[3]).transcript
+    out = tmp_path / "plain.TextGrid"
+    assert run(["align", str(wav), "--text", text, "-o", str(out)]) == 0
+    out2 = tmp_path / "cal.TextGrid"
+    assert run(["align", str(wav), "--text", text, "-o", str(out2), "--calibration",
+                str(cal_file)]) == 0
+    capsys.readouterr()
+    plain, cal2 = read_alignment(out), read_alignment(out2)
+    assert [p.start for p in cal2.phones] == [p.start for p in calibrated.phones]
+    assert [p.start for p in cal2.phones] != [p.start for p in plain.phones]
+    assert run(["align", "--project", str(path), "--calibrate", "--calibration",
+                str(cal_file)]) == 2
+    capsys.readouterr()
