@@ -81,7 +81,7 @@ def figures(s: BoundaryScore) -> dict:
 def draws_of(n: int, k: int, n_draws: int, rng) -> list[tuple[int, ...]]:
     """Every k-subset when there are at most n_draws of them, else n_draws random ones."""
     from math import comb
-    if comb(n, k) <= n_draws:
+    if comb(n, k) <= max(n_draws, 50):
         return list(itertools.combinations(range(n), k))
     return [tuple(sorted(rng.choice(n, k, replace=False))) for _ in range(n_draws)]
 
@@ -112,10 +112,13 @@ def held_out(refs, hyps, ks, n_draws, seed, variants) -> dict:
 
 
 VARIANTS = {
-    "classes, prior 10 (default)": {"prior": 10.0},
-    "classes, prior 0 (no shrinkage)": {"prior": 0.0},
-    "classes, prior 30": {"prior": 30.0},
-    "classes x direction, prior 10": {"prior": 10.0, "by_direction": True},
+    "class, prior 10": {"prior": 10.0, "detail": "class"},
+    "class, prior 0 (no shrinkage)": {"prior": 0.0, "detail": "class"},
+    "class x direction, prior 10": {"prior": 10.0, "detail": "direction"},
+    "class x manners either side, prior 10": {"prior": 10.0, "detail": "manner"},
+    "class x manners x phones either side, prior 3": {"prior": 3.0, "detail": "phone"},
+    "class x manners x phones either side, prior 10 (default)": {"prior": 10.0, "detail": "phone"},
+    "class x manners x phones either side, prior 30": {"prior": 30.0, "detail": "phone"},
 }
 
 
@@ -157,13 +160,13 @@ def main(argv: list[str] | None = None) -> int:
                 for k, v in byk.items():
                     b, f = v["before"], v["after"]
                     print(f"    K {k:2d} ({v['draws']:2d} draws, {b['n']:5d} held-out boundary "
-                          f"scores): within 20 ms {b['within_20ms']:5.1f} -> {f['within_20ms']:5.1f}"
-                          f" % (per draw {v['gain_pp_min']:+.1f} .. {v['gain_pp_max']:+.1f} pp), "
+                          f"scores): within 20 ms {b['within_20ms']:5.1f} -> "
+                          f"{f['within_20ms']:5.1f} % (per draw {v['gain_pp_min']:+.1f} .. {v['gain_pp_max']:+.1f} pp), "
                           f"median {b['median_ms']:4.1f} -> {f['median_ms']:4.1f} ms, bias "
                           f"{b['bias_ms']:+.1f} -> {f['bias_ms']:+.1f} ms")
     names = list(data)
     for src, dst in itertools.permutations(names, 2):   # a convention does not transfer
-        cal = fit_calibration(list(zip(*data[src])), prior=10.0)
+        cal = fit_calibration(list(zip(*data[src])))
         refs, hyps = data[dst]
         b = figures(score(refs, hyps))
         a = figures(score(refs, [apply_calibration(h, cal) for h in hyps]))
@@ -172,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"fitted on all of {src}, applied to {dst}: within 20 ms "
                   f"{b['within_20ms']:.1f} -> {a['within_20ms']:.1f} %, median "
                   f"{b['median_ms']:.1f} -> {a['median_ms']:.1f} ms")
-            for line in cal.describe():
+            for line in cal.describe(levels=0):
                 print("    " + line)
     if args.json:
         print(json.dumps(results, indent=2))

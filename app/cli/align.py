@@ -41,17 +41,24 @@ def register(sub) -> None:
     p.add_argument("--shrinkage", type=float, default=None, metavar="K",
                    help="with --calibrate: a class of n boundaries gets weight n/(n+K) on its "
                         "own median, the rest from all boundaries together (default 10)")
+    p.add_argument("--detail", choices=("class", "direction", "manner", "phone"), default=None,
+                   help="with --calibrate: the boundary classes only, or split by direction "
+                        "(silence/speech), by the manners of the phones either side, or by "
+                        "those and the phones either side (default phone; every level is "
+                        "shrunk toward the one above it)")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.set_defaults(func=run_align)
 
 
 def run_align(args) -> int:
     from core.alignment import align_audio, read_pronunciations
-    from core.alignment.calibrate import DEFAULT_PRIOR, Calibration
+    from core.alignment.calibrate import DEFAULT_DETAIL, DEFAULT_PRIOR, Calibration
     from core.errors import BadInput
 
-    if (args.write_calibration or args.shrinkage is not None) and not args.calibrate:
-        raise BadInput("--write-calibration and --shrinkage go with --project P --calibrate")
+    if (args.write_calibration or args.shrinkage is not None or args.detail) \
+            and not args.calibrate:
+        raise BadInput("--write-calibration, --shrinkage and --detail go with --project P "
+                       "--calibrate")
     if args.calibrate and not args.project:
         raise BadInput("--calibrate needs --project P (it learns from the project's hand-made "
                        "alignments)")
@@ -72,7 +79,8 @@ def run_align(args) -> int:
             if args.calibrate:
                 calibration, fit_failed = fit_project_calibration(
                     project, pron, job=cli_job("calibrate "), jobs=args.jobs,
-                    prior=DEFAULT_PRIOR if args.shrinkage is None else args.shrinkage)
+                    prior=DEFAULT_PRIOR if args.shrinkage is None else args.shrinkage,
+                    detail=args.detail or DEFAULT_DETAIL)
                 project.set_alignment_calibration(calibration.to_json())
                 for rec_id, msg in fit_failed.items():
                     print(f"warning: {rec_id}: not used for the calibration: {msg}",

@@ -142,3 +142,25 @@ class SetTranscript(QUndoCommand):
 
     def undo(self) -> None:
         self._set(self.old)
+
+
+class ReplaceAlignments(QUndoCommand):
+    """Replace the alignments of several recordings in one undo step (a batch alignment); a
+    single command rather than a macro of child commands, which it keeps no Python wrappers of."""
+
+    def __init__(self, project, changes: list[tuple[str, Alignment | None, Alignment]],
+                 text: str):
+        super().__init__(text)
+        self.project = project
+        self.changes = [(r, None if o is None else ae.copy_alignment(o), ae.copy_alignment(n))
+                        for r, o, n in changes]
+
+    def redo(self) -> None:
+        with self.project.transaction():
+            for rec_id, _, new in self.changes:
+                self.project.save_alignment(rec_id, new)
+
+    def undo(self) -> None:
+        with self.project.transaction():
+            for rec_id, old, _ in self.changes:
+                self.project.save_alignment(rec_id, old)

@@ -185,7 +185,7 @@ class AlignmentWorkspace(QWidget, AlignmentView, AlignmentActions, AlignmentRevi
                 self.act_zoom_sel, self.act_zoom_all, self.act_zoom_in, self.act_zoom_out, None,
                 self.act_edit, self.act_split, self.act_merge, self.act_insert, self.act_delete,
                 self.act_snap, None, *self.review_actions(), None,
-                self.act_align, self.act_align_all, self.act_pron, None,
+                self.act_align, self.act_align_all, self.act_align_calibrated, self.act_pron, None,
                 self.act_import, self.act_export]
 
     def eventFilter(self, obj, event) -> bool:

@@ -72,6 +72,10 @@ class AlignmentActions:
                            "Align the transcript to the audio (pocketsphinx)", "⚙ Align")
         self.act_align_all = A("Align all unaligned recordings", self.align_all, [],
                                "Align every recording with a transcript but no alignment")
+        self.act_align_calibrated = A(
+            "Align pending with calibration", self.align_pending_calibrated, [],
+            "Learn this project's labelling convention from its hand-made alignments (at least "
+            "3 recordings), then align the recordings without an alignment with it")
         self.act_import = A("Import TextGrid…", lambda: self.import_textgrid(), ["Ctrl+Shift+I"],
                             short="Import…")
         self.act_pron = A("Pronunciation list…", self.choose_pronunciations, [],
@@ -140,6 +144,7 @@ class AlignmentActions:
         self.act_align.setEnabled(has and not busy)
         self.act_import.setEnabled(has and not busy)
         self.act_align_all.setEnabled(self.ctx.project is not None and not busy)
+        self.act_align_calibrated.setEnabled(self.ctx.project is not None and not busy)
 
     # ---- edits --------------------------------------------------------------------------------
     def _boundary_dragged(self, tier: str, b: float, t: float) -> None:
@@ -456,11 +461,9 @@ class AlignmentActions:
             if self.ctx.project is not project:
                 return
             if done:
-                macro = QUndoCommand(f"Align {len(done)} recording(s)")
-                for rec_id, al in done.items():
-                    cmd.ReplaceAlignment(project, rec_id, old.get(rec_id), al, f"Align {rec_id}",
-                                         macro)
-                self.ctx.undo_stack.push(macro)
+                self.ctx.undo_stack.push(cmd.ReplaceAlignments(
+                    project, [(r, old.get(r), al) for r, al in done.items()],
+                    f"Align {len(done)} recording(s)"))
             text = f"aligned {len(done)} recording(s)"
             if warnings:
                 text += f"; warnings for {len(warnings)}: " + "; ".join(
@@ -472,5 +475,51 @@ class AlignmentActions:
                 self.ctx.status(text, 10000)
         self.ctx.runner.run(f"Aligning {len(todo)} recording(s)",
                             lambda job: align_batch(project, todo, pron, job=job, jobs=jobs),
+                            on_done=apply,
+                            on_failed=lambda o: self._error(o.label, o.error, o.trace))
+
+    def align_pending_calibrated(self) -> None:
+        """Fit the calibration from the project's hand-made alignments (aligned again in the
+        background), then align the recordings without an alignment with it (one undo step);
+        the calibration is stored in the project."""
+        import os
+
+        from core.alignment.project import align_pending_calibrated, plan_batch
+        project = self.ctx.project
+        if project is None or self.ctx.runner.busy:
+            return
+        try:
+            pron = self._pronunciations()
+        except BadInput as exc:
+            self._error("Align with calibration", exc)
+            return
+        if not plan_batch(project)[0]:
+            self.ctx.status("every recording with a transcript is aligned")
+            return
+        jobs = max(1, os.cpu_count() or 1)
+
+        def apply(result) -> None:
+            if self.ctx.project is not project:
+                return
+            cal, done = result["calibration"], result["done"]
+            project.set_alignment_calibration(cal.to_json())
+            if done:
+                self.ctx.undo_stack.push(cmd.ReplaceAlignments(
+                    project, [(r, project.load_alignment(r), al) for r, al in done.items()],
+                    f"Align {len(done)} recording(s) with calibration"))
+            text = (f"aligned {len(done)} recording(s) with the calibration from "
+                    f"{cal.n_recordings} hand-made alignment(s) ({cal.n_boundaries} boundaries; "
+                    + ", ".join(f"{c} {v.shift_s * 1000:+.1f} ms"
+                                for c, v in cal.classes.items()) + ")")
+            failed = {**result["failed"], **{k: f"not used for the calibration: {v}"
+                                             for k, v in result["fit_failed"].items()}}
+            if failed:
+                self._error("Align with calibration", text + f"; {len(failed)} failed:\n"
+                            + "\n".join(f"{k}: {v}" for k, v in failed.items()))
+            else:
+                self.ctx.status(text, 15000)
+        self.ctx.runner.run("Calibrating and aligning",
+                            lambda job: align_pending_calibrated(project, pron, job=job,
+                                                                 jobs=jobs),
                             on_done=apply,
                             on_failed=lambda o: self._error(o.label, o.error, o.trace))

@@ -10,9 +10,11 @@ signed difference hand − automatic, shrunk toward its parent when the class ha
 
 Classes are those of benchmarks/eval_alignment.py's `phone_class` (stop release, fricative onset,
 vowel-vowel, nasal, other), taken from the *automatic* labels either side (the only labels known
-where the calibration is applied); with `by_direction`, each class is split further into
-silence → speech, speech → silence and speech → speech. Shrinkage is hierarchical: the median of
-all boundaries is shrunk toward 0, each class toward that, each class-and-direction toward its
+where the calibration is applied). With `detail="direction"` each class is split further into
+silence → speech, speech → silence and speech → speech; with `detail="manner"` by the manners of
+the phones either side (vowel → stop, approximant → vowel, ...); with `detail="phone"` (the
+default) by those manners and below them by the phones either side. Shrinkage is hierarchical: the
+median of all boundaries is shrunk toward 0, each class toward that, each subclass toward its
 class, each with weight n / (n + prior).
 
 A calibration is JSON (`Calibration.to_json`): kept in the project (`Project.
@@ -34,8 +36,11 @@ from .score import pair_phones
 
 CLASSES = ("stop release", "fricative onset", "vowel-vowel", "nasal", "other")
 DIRECTIONS = ("silence→speech", "speech→silence", "speech→speech")
+DETAILS = ("class", "direction", "manner", "phone")
+MANNERS = ("silence", "stop", "affricate", "fricative", "nasal", "approximant", "vowel")
 MIN_PHONE_S = 0.03          # pocketsphinx's minimum: three 10 ms frames
 DEFAULT_PRIOR = 10.0        # shrinkage: a class of n boundaries gets weight n / (n + prior)
+DEFAULT_DETAIL = "phone"    # measured best (docs/alignment-calibration.md)
 DEFAULT_MAX_ABS_S = 0.05    # differences beyond this are errors, not a convention: not fitted
 MIN_RECORDINGS = 3
 MIN_BOUNDARIES = 30
@@ -78,6 +83,32 @@ def boundary_direction(left: str, right: str) -> str:
     return "speech→speech"
 
 
+def manner(label: str, inv=None) -> str:
+    """The manner of a phone: silence, stop, affricate, fricative, nasal, approximant, vowel or
+    other."""
+    if label == SILENCE:
+        return "silence"
+    inv = inv or _inventory()
+    for m in MANNERS[1:]:
+        try:
+            if inv.has(label, m):
+                return m
+        except Exception:
+            return "other"
+    return "other"
+
+
+def subclasses(left: str, right: str, detail: str, inv=None) -> list[str]:
+    """The keys below the class of a boundary, coarse to fine, for `detail` (none for "class";
+    "phone" is the manners either side, then the phones either side)."""
+    if detail == "direction":
+        return [boundary_direction(left, right)]
+    if detail in ("manner", "phone"):
+        m = f"{manner(left, inv)}→{manner(right, inv)}"
+        return [m] if detail == "manner" else [m, f"{m}|{left}→{right}"]
+    return []
+
+
 @dataclass
 class ClassShift:
     """The fitted shift of one class: from n boundaries whose median difference was median_s."""
@@ -93,8 +124,8 @@ class Calibration:
 
     overall: ClassShift
     classes: dict[str, ClassShift]
-    directions: dict[str, ClassShift] = field(default_factory=dict)   # "class|direction"
-    by_direction: bool = False
+    sub: dict[str, ClassShift] = field(default_factory=dict)   # "class|direction", "class|m→m", ...
+    detail: str = DEFAULT_DETAIL
     prior: float = DEFAULT_PRIOR
     max_abs_s: float = DEFAULT_MAX_ABS_S
     n_recordings: int = 0
@@ -108,8 +139,8 @@ class Calibration:
     def shift(self, left: str, right: str, inv=None) -> float:
         """The shift (s) of a boundary between automatic phones `left` and `right`."""
         c = boundary_class(left, right, inv)
-        if self.by_direction:
-            d = self.directions.get(f"{c}|{boundary_direction(left, right)}")
+        for key in reversed(subclasses(left, right, self.detail, inv)):
+            d = self.sub.get(f"{c}|{key}")
             if d is not None:
                 return d.shift_s
         cs = self.classes.get(c)
@@ -120,11 +151,11 @@ class Calibration:
             return {"n": v.n, "median_ms": round(v.median_s * 1000, 3),
                     "shift_ms": round(v.shift_s * 1000, 3)}
         return {"format": FORMAT, "version": VERSION, "prior": self.prior,
-                "max_abs_ms": round(self.max_abs_s * 1000, 3), "by_direction": self.by_direction,
+                "max_abs_ms": round(self.max_abs_s * 1000, 3), "detail": self.detail,
                 "n_recordings": self.n_recordings, "n_boundaries": self.n_boundaries,
                 "n_excluded": self.n_excluded, "source": self.source,
                 "overall": cs(self.overall), "classes": {k: cs(v) for k, v in self.classes.items()},
-                "directions": {k: cs(v) for k, v in self.directions.items()}}
+                "subclasses": {k: cs(v) for k, v in self.sub.items()}}
 
     @classmethod
     def from_json(cls, d: dict, where: str = "calibration") -> "Calibration":
@@ -141,9 +172,12 @@ class Calibration:
                 if not math.isfinite(shift):
                     raise ValueError("shift is not finite")
                 return ClassShift(int(v["n"]), float(v["median_ms"]) / 1000, shift)
+            detail = str(d.get("detail", "class"))
+            if detail not in DETAILS:
+                raise ValueError(f"unknown detail {detail!r}")
             return cls(cs(d["overall"]), {str(k): cs(v) for k, v in d["classes"].items()},
-                       {str(k): cs(v) for k, v in d.get("directions", {}).items()},
-                       bool(d.get("by_direction", False)), float(d.get("prior", DEFAULT_PRIOR)),
+                       {str(k): cs(v) for k, v in d.get("subclasses", {}).items()},
+                       detail, float(d.get("prior", DEFAULT_PRIOR)),
                        float(d.get("max_abs_ms", DEFAULT_MAX_ABS_S * 1000)) / 1000,
                        int(d.get("n_recordings", 0)), int(d.get("n_excluded", 0)),
                        str(d.get("source", "")))
@@ -167,8 +201,9 @@ class Calibration:
             raise BadInput(f"cannot read the calibration ({exc})", file=str(p)) from None
         return cls.from_json(d, str(p))
 
-    def describe(self) -> list[str]:
-        """One line per class (and direction): shift, median and count."""
+    def describe(self, levels: int = 1) -> list[str]:
+        """One line per class and per subclass down to `levels` below it (1: direction or
+        manners; the phone level is in the JSON): count, median difference and shift."""
         def line(name, v):
             return (f"{name:34s} n {v.n:5d}  median {v.median_s * 1000:+6.1f} ms  "
                     f"shift {v.shift_s * 1000:+6.1f} ms")
@@ -176,9 +211,10 @@ class Calibration:
         for c in CLASSES:
             if c in self.classes:
                 out.append(line(c, self.classes[c]))
-            for d in DIRECTIONS if self.by_direction else ():
-                if f"{c}|{d}" in self.directions:
-                    out.append(line(f"  {d}", self.directions[f"{c}|{d}"]))
+            for k, v in sorted(self.sub.items()):
+                parts = k.split("|")
+                if parts[0] == c and len(parts) - 1 <= levels:
+                    out.append(line("  " * (len(parts) - 1) + parts[-1], v))
         return out
 
 
@@ -209,13 +245,16 @@ def _shrunk(values: list[float], parent: float, prior: float) -> ClassShift:
 
 
 def fit_calibration(pairs: Iterable[tuple[Alignment, Alignment]], prior: float = DEFAULT_PRIOR,
-                    by_direction: bool = False, max_abs_s: float = DEFAULT_MAX_ABS_S,
+                    detail: str = DEFAULT_DETAIL, max_abs_s: float = DEFAULT_MAX_ABS_S,
                     source: str = "") -> Calibration:
-    """Fit from (hand alignment, automatic alignment) pairs of the same recordings."""
+    """Fit from (hand alignment, automatic alignment) pairs of the same recordings; `detail`:
+    "class", "direction", "manner" or "phone" (see the module's text)."""
     if prior < 0:
         raise BadInput(f"the shrinkage prior must be at least 0 (got {prior})")
+    if detail not in DETAILS:
+        raise BadInput(f"calibration detail must be one of {', '.join(DETAILS)}, not {detail!r}")
     inv = _inventory()
-    rows: list[tuple[str, str, float]] = []
+    rows: list[tuple[list[str], float]] = []      # (keys coarse to fine, hand − automatic)
     n_rec = excluded = 0
     for hand, auto in pairs:
         n_rec += 1
@@ -223,19 +262,23 @@ def fit_calibration(pairs: Iterable[tuple[Alignment, Alignment]], prior: float =
             if abs(d) > max_abs_s:
                 excluded += 1
                 continue
-            rows.append((boundary_class(left, right, inv), boundary_direction(left, right), d))
-    overall = _shrunk([d for _, _, d in rows], 0.0, prior)
+            c = boundary_class(left, right, inv)
+            rows.append(([c] + [f"{c}|{k}" for k in subclasses(left, right, detail, inv)], d))
+    overall = _shrunk([d for _, d in rows], 0.0, prior)
     classes = {c: _shrunk(v, overall.shift_s, prior) for c in CLASSES
-               if (v := [d for k, _, d in rows if k == c])}
-    directions = {}
-    if by_direction:
-        for c, cs in classes.items():
-            for dn in DIRECTIONS:
-                v = [d for k, kd, d in rows if k == c and kd == dn]
-                if v:
-                    directions[f"{c}|{dn}"] = _shrunk(v, cs.shift_s, prior)
-    return Calibration(overall, classes, directions, by_direction, prior, max_abs_s, n_rec,
-                       excluded, source)
+               if (v := [d for k, d in rows if k[0] == c])}
+    parent = {c: v.shift_s for c, v in classes.items()}
+    sub: dict[str, ClassShift] = {}
+    for level in range(1, max((len(k) for k, _ in rows), default=1)):
+        groups: dict[str, tuple[str, list[float]]] = {}
+        for keys, d in rows:
+            if len(keys) > level:
+                groups.setdefault(keys[level], (keys[level - 1], []))[1].append(d)
+        for key in sorted(groups):
+            up, v = groups[key]
+            sub[key] = _shrunk(v, parent[up], prior)
+            parent[key] = sub[key].shift_s
+    return Calibration(overall, classes, sub, detail, prior, max_abs_s, n_rec, excluded, source)
 
 
 def apply_calibration(alignment: Alignment, calibration: Calibration,

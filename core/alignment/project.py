@@ -10,7 +10,7 @@ from ..model import Alignment
 from .aligner import SAMPLE_RATE, AlignOptions, AlignReport, align_samples, \
     check_audio_covers_video, load_audio_16k
 from .batch import run_parallel
-from .calibrate import DEFAULT_PRIOR, Calibration, apply_calibration, check_enough, \
+from .calibrate import DEFAULT_DETAIL, DEFAULT_PRIOR, Calibration, apply_calibration, check_enough, \
     fit_calibration
 from .confidence import is_automatic
 
@@ -139,7 +139,7 @@ def align_pending(project, pronunciations: dict[str, str] | None = None,
 
 def fit_project_calibration(project, pronunciations: dict[str, str] | None = None,
                             job: Job | None = None, jobs: int = 1,
-                            prior: float = DEFAULT_PRIOR, by_direction: bool = False
+                            prior: float = DEFAULT_PRIOR, detail: str = DEFAULT_DETAIL
                             ) -> tuple[Calibration, dict[str, str]]:
     """Fit the project's labelling convention: its hand-made alignments against automatic
     alignments of the same recordings (aligned again, not stored). Returns (calibration,
@@ -150,11 +150,26 @@ def fit_project_calibration(project, pronunciations: dict[str, str] | None = Non
     hands = {r: project.load_alignment(r) for r in ids}
     check_enough(len(ids), sum(max(len(a.phones) - 1, 0) for a in hands.values()))
     done, failed, _ = align_batch(project, ids, pronunciations, job, jobs)
-    cal = fit_calibration([(hands[r], done[r]) for r in ids if r in done], prior=prior,
-                          by_direction=by_direction,
-                          source=f"hand-made alignments of {', '.join(r for r in ids if r in done)}")
+    used = [r for r in ids if r in done]
+    cal = fit_calibration([(hands[r], done[r]) for r in used], prior=prior, detail=detail,
+                          source=f"hand-made alignments of {', '.join(used)}")
     check_enough(cal.n_recordings, cal.n_boundaries)
     return cal, failed
+
+
+def align_pending_calibrated(project, pronunciations: dict[str, str] | None = None,
+                             job: Job | None = None, jobs: int = 1,
+                             prior: float = DEFAULT_PRIOR, detail: str = DEFAULT_DETAIL) -> dict:
+    """Fit the project's calibration (fit_project_calibration), then align the recordings that
+    have no alignment and calibrate them; nothing is stored. {"calibration", "done",
+    "failed", "warnings", "fit_failed"}; BadInput when there are too few hand-made alignments."""
+    calibration, fit_failed = fit_project_calibration(project, pronunciations, job, jobs, prior,
+                                                      detail)
+    todo, _ = plan_batch(project)
+    done, failed, warnings = align_batch(project, todo, pronunciations, job, jobs)
+    return {"calibration": calibration, "fit_failed": fit_failed, "failed": failed,
+            "warnings": warnings,
+            "done": {r: apply_calibration(a, calibration) for r, a in done.items()}}
 
 
 def align_project(project, pronunciations: dict[str, str] | None = None,

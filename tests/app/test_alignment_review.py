@@ -107,3 +107,57 @@ def test_align_all_asks_and_keeps_hand_made_alignments(aligning, qtbot, align_pa
     with Project.open(align_path) as p:
         assert all(p.load_alignment(r).phones == a.phones for r, a in before.items() if a)
     assert w.ctx.undo_stack.count() == 0
+
+
+def test_align_pending_with_calibration_refuses_with_too_few_hand_made(aligning, qtbot,
+                                                                      align_path, prompts):
+    w, ws = aligning
+    with Project.open(align_path) as p:          # the one recording with audio: pending, and
+        p.save_alignment(REC, None)              # no hand-made alignment left to learn from
+    assert ws.act_align_calibrated.isEnabled()
+    ws.align_pending_calibrated()
+    qtbot.waitUntil(lambda: not w.ctx.runner.busy, timeout=20000)
+    assert prompts.errors and "too few hand-made alignments" in prompts.errors[-1][1]
+    assert w.ctx.undo_stack.count() == 0
+    with Project.open(align_path) as p:
+        assert p.alignment_calibration() is None
+
+
+def test_align_pending_with_calibration_is_one_undo_step(make_window, qtbot, tmp_path, prompts):
+    from core.alignment.confidence import is_automatic
+    from tests.app.test_cli_align import _hand_made, _vtl_project
+    path, ids = _vtl_project(tmp_path, 4)
+    _hand_made(path, ids[:3])
+    w = make_window(path)
+    ws = w.set_workspace("alignment")
+    ws.align_pending_calibrated()
+    qtbot.waitUntil(lambda: not w.ctx.runner.busy, timeout=120000)
+    assert not prompts.errors
+    assert w.ctx.undo_stack.count() == 1
+    with Project.open(path) as p:
+        assert is_automatic(p.load_alignment(ids[3]))
+        cal = p.alignment_calibration()
+        assert cal["n_recordings"] == 3 and cal["n_boundaries"] >= 30
+    w.ctx.undo_stack.undo()
+    with Project.open(path) as p:
+        assert p.load_alignment(ids[3]) is None
+        assert all(not is_automatic(p.load_alignment(r)) for r in ids[:3])
+
+
+def test_align_all_is_one_undo_step(make_window, qtbot, tmp_path):
+    from tests.app.test_cli_align import _vtl_project
+    path, ids = _vtl_project(tmp_path, 2)
+    w = make_window(path)
+    ws = w.set_workspace("alignment")
+    ws.align_all()          # (a macro of child commands crashed here when pushed)
+    qtbot.waitUntil(lambda: not w.ctx.runner.busy, timeout=120000)
+    assert w.ctx.undo_stack.count() == 1
+    with Project.open(path) as p:
+        done = {r: p.load_alignment(r) for r in ids}
+    assert all(a is not None for a in done.values())
+    w.ctx.undo_stack.undo()
+    with Project.open(path) as p:
+        assert all(p.load_alignment(r) is None for r in ids)
+    w.ctx.undo_stack.redo()
+    with Project.open(path) as p:
+        assert all(p.load_alignment(r).phones == a.phones for r, a in done.items())

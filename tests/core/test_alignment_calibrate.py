@@ -108,7 +108,7 @@ def test_applying_keeps_tiers_contiguous_ordered_and_phones_above_the_minimum():
 
 def test_json_round_trip_and_bad_files(tmp_path):
     a = _alignment()
-    cal = fit_calibration([(_shifted(a, SHIFT), a)] * 3, by_direction=True, source="test")
+    cal = fit_calibration([(_shifted(a, SHIFT), a)] * 3, detail="manner", source="test")
     p = tmp_path / "cal.json"
     cal.save(p)
     back = Calibration.load(p)
@@ -128,3 +128,22 @@ def test_too_few_recordings_or_boundaries_are_refused():
         check_enough(2, 100)
     with pytest.raises(BadInput, match="too few"):
         check_enough(5, 29)
+
+
+def test_subclasses_shrink_toward_their_class():
+    a = _alignment()
+    shift = dict.fromkeys(SHIFT, 0.006)
+    cal = fit_calibration([(_shifted(a, shift), a)] * 2, prior=10.0, detail="manner")
+    # two "other" boundaries of this alignment: silence → stop and approximant → vowel, ...
+    c = cal.classes["other"]
+    for key, v in cal.sub.items():
+        cls = key.split("|")[0]
+        assert v.shift_s == pytest.approx((v.n * v.median_s + 10 * cal.classes[cls].shift_s)
+                                          / (v.n + 10))
+    assert cal.shift("sil", "t") == cal.sub["other|silence→stop"].shift_s
+    assert abs(cal.sub["other|silence→stop"].shift_s) < abs(c.median_s)
+    phone = fit_calibration([(_shifted(a, shift), a)] * 2, prior=10.0, detail="phone")
+    v = phone.sub["other|silence→stop|sil→t"]
+    assert v.shift_s == pytest.approx((v.n * v.median_s + 10 * phone.sub["other|silence→stop"]
+                                       .shift_s) / (v.n + 10))
+    assert cal.describe(levels=0) == [ln for ln in cal.describe() if not ln.startswith("  ")]
