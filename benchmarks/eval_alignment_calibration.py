@@ -10,8 +10,9 @@ automatic alignments of the *other* recordings only; the boundary error there (s
 20 ms, median |error|) is reported before (uncalibrated) and after, pooled over the draws.
 
 Data: vtl-speaker-a (120 utterances; reference = the synthesiser's phone times), K = 5, 10, 20;
-the emuR ae demo (7 utterances, hand-corrected labels), K = 3 and 5, every subset. Variants:
-the shrinkage prior (weight n / (n + prior)) and the split by direction (silence → speech ...).
+the emuR ae demo (7 utterances, hand-corrected labels), K = 3 and 5, every subset (35 and 21).
+Variants: the levels below the class (direction; manners either side; and phones either side)
+and the shrinkage prior (weight n / (n + prior)); the per-class figures of the default.
 Last, a calibration fitted on one corpus applied to the other: why a constant does not transfer.
 `--cache DIR` keeps the automatic alignments as JSON between runs (delete it after changing the
 aligner). The helpers (data sets, scoring) are benchmarks/eval_alignment.py's.
@@ -29,7 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from eval_alignment import SHARED, corpus_items, emur_items  # noqa: E402
+from eval_alignment import CLASSES, SHARED, corpus_items, emur_items, phone_class  # noqa: E402
 
 from core.alignment import align_samples  # noqa: E402
 from core.alignment.calibrate import apply_calibration, fit_calibration  # noqa: E402
@@ -78,6 +79,14 @@ def figures(s: BoundaryScore) -> dict:
             "bias_ms": round(float(np.mean(s.errors)) * 1000, 1)}
 
 
+def by_class(s: BoundaryScore) -> dict:
+    """Figures per class of the reference labels either side (eval_alignment's phone_class)."""
+    cls = np.array([phone_class(*lab) for lab in s.labels])
+    return {c: figures(BoundaryScore(s.errors[cls == c], int(np.sum(cls == c)),
+                                     [lab for lab, k in zip(s.labels, cls) if k == c]))
+            for c in CLASSES if np.any(cls == c)}
+
+
 def draws_of(n: int, k: int, n_draws: int, rng) -> list[tuple[int, ...]]:
     """Every k-subset when there are at most n_draws of them, else n_draws random ones."""
     from math import comb
@@ -105,20 +114,23 @@ def held_out(refs, hyps, ks, n_draws, seed, variants) -> dict:
                 before, after = before + b, after + a
                 per_draw.append(figures(a)["within_20ms"] - figures(b)["within_20ms"])
             out[vname][k] = {"draws": len(draws), "before": figures(before),
-                             "after": figures(after),
+                             "after": figures(after), "before_by_class": by_class(before),
+                             "after_by_class": by_class(after),
                              "gain_pp_min": round(min(per_draw), 1),
                              "gain_pp_max": round(max(per_draw), 1)}
     return out
 
 
 VARIANTS = {
+    "class, prior 1": {"prior": 1.0, "detail": "class"},
     "class, prior 10": {"prior": 10.0, "detail": "class"},
-    "class, prior 0 (no shrinkage)": {"prior": 0.0, "detail": "class"},
-    "class x direction, prior 10": {"prior": 10.0, "detail": "direction"},
-    "class x manners either side, prior 10": {"prior": 10.0, "detail": "manner"},
+    "class x direction, prior 1": {"prior": 1.0, "detail": "direction"},
+    "class x manners either side, prior 1": {"prior": 1.0, "detail": "manner"},
+    "class x manners x phones either side, prior 0 (no shrinkage)": {"prior": 0.0,
+                                                                      "detail": "phone"},
+    "class x manners x phones either side, prior 1 (default)": {"prior": 1.0, "detail": "phone"},
     "class x manners x phones either side, prior 3": {"prior": 3.0, "detail": "phone"},
-    "class x manners x phones either side, prior 10 (default)": {"prior": 10.0, "detail": "phone"},
-    "class x manners x phones either side, prior 30": {"prior": 30.0, "detail": "phone"},
+    "class x manners x phones either side, prior 10": {"prior": 10.0, "detail": "phone"},
 }
 
 
@@ -164,6 +176,13 @@ def main(argv: list[str] | None = None) -> int:
                           f"{f['within_20ms']:5.1f} % (per draw {v['gain_pp_min']:+.1f} .. {v['gain_pp_max']:+.1f} pp), "
                           f"median {b['median_ms']:4.1f} -> {f['median_ms']:4.1f} ms, bias "
                           f"{b['bias_ms']:+.1f} -> {f['bias_ms']:+.1f} ms")
+                    if "(default)" in vname:
+                        for c, cb in v["before_by_class"].items():
+                            ca = v["after_by_class"][c]
+                            print(f"        {c:16s} n {cb['n']:5d}: within 20 ms "
+                                  f"{cb['within_20ms']:5.1f} -> {ca['within_20ms']:5.1f} %, "
+                                  f"median {cb['median_ms']:4.1f} -> {ca['median_ms']:4.1f} ms, "
+                                  f"bias {cb['bias_ms']:+.1f} -> {ca['bias_ms']:+.1f} ms")
     names = list(data)
     for src, dst in itertools.permutations(names, 2):   # a convention does not transfer
         cal = fit_calibration(list(zip(*data[src])))

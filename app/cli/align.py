@@ -40,7 +40,7 @@ def register(sub) -> None:
                    help="with --calibrate: also write the fitted calibration to this JSON file")
     p.add_argument("--shrinkage", type=float, default=None, metavar="K",
                    help="with --calibrate: a class of n boundaries gets weight n/(n+K) on its "
-                        "own median, the rest from all boundaries together (default 10)")
+                        "own median, K/(n+K) on the class above it (default 1)")
     p.add_argument("--detail", choices=("class", "direction", "manner", "phone"), default=None,
                    help="with --calibrate: the boundary classes only, or split by direction "
                         "(silence/speech), by the manners of the phones either side, or by "
