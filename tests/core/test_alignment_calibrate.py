@@ -147,3 +147,17 @@ def test_subclasses_shrink_toward_their_class():
     assert v.shift_s == pytest.approx((v.n * v.median_s + 10 * phone.sub["other|silence→stop"]
                                        .shift_s) / (v.n + 10))
     assert cal.describe(levels=0) == [ln for ln in cal.describe() if not ln.startswith("  ")]
+
+
+def test_the_project_keeps_its_calibration(tmp_path):
+    from core.store import Project
+    a = _alignment()
+    cal = fit_calibration([(_shifted(a, SHIFT), a)] * 3)
+    with Project.create(tmp_path / "p.vlab") as p:
+        assert p.alignment_calibration() is None
+        p.set_alignment_calibration(cal.to_json())
+    with Project.open(tmp_path / "p.vlab") as p:
+        back = Calibration.from_json(p.alignment_calibration())
+        assert back.to_json() == cal.to_json()
+        p.set_alignment_calibration(None)
+        assert p.alignment_calibration() is None
