@@ -204,6 +204,7 @@ def test_cli_screenshot_records_nothing(test_dir, tmp_path, monkeypatch, qapp):
     assert not (test_dir / "raters.csv").exists() and not (test_dir / "responses.csv").exists()
 
 
+@pytest.mark.qt_log_ignore("propagateSizeHints", "Could not open media", extend=True)
 def test_main_window_opens_the_rater_window(make_window, prompts, test_dir, tmp_path, qtbot):
     """File > Rate an A/B test… asks for the folder and rater, then opens the rater window."""
     from app.abtest_window import RaterWindow
@@ -217,6 +218,7 @@ def test_main_window_opens_the_rater_window(make_window, prompts, test_dir, tmp_
     prompts.abtest_answer = (test_dir, "bea")
     rw = w.rate_abtest()
     try:
+        qtbot.waitExposed(rw)
         assert isinstance(rw, RaterWindow) and rw.isVisible()
         assert rw.session.rater == "bea"
         assert "bea" in (test_dir / "raters.csv").read_text()
