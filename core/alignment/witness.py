@@ -6,12 +6,26 @@ lo + CLOSED_SHARE × (hi − lo) (lo, hi: the 2nd and 90th percentiles of the re
 closure's onset and release are the interpolated crossing times. A bilabial phone whose start
 is more than `tolerance` (default: one video frame) from the onset of the closure it overlaps,
 or whose end is more than that from its release (a stop: only an end before the release, since
-the burst and aspiration follow it), is flagged. Only a start gets the video's time as a
-suggestion: on vtl-speaker-a (exact markers, 25 fps) snapping starts to the closure onset fixed
-them, while snapping ends to the release made them worse (the acoustic end follows the lips'
-opening by a varying lag), so an end is flagged to be checked. A closure running into the start
-or end of the video (lips at rest) has no onset or release there. A /w/ whose narrowest
-lip width (the rounding peak) lies more than a frame outside it is flagged without a suggestion.
+the burst and aspiration follow it), is flagged.
+
+What the video cannot tell is not flagged: a closure the phone shares with another labial phone
+(/b V m/, /f { m/: a short vowel between need not reopen the lips past the threshold, so one
+closure spans them) has its onset at the first of them and its release at the last, and says
+nothing about the edges inside it; a closure shorter than a frame may fall between two frames,
+so "no lip closure" is claimed only where the lips stay more than half open (above the midpoint
+of lo and hi) from a frame before the phone to a frame after it; a closure running into the
+start or end of the video (lips at rest) has no onset or release there.
+
+Only a start, off by at most MAX_SUGGEST_FRAMES frames, gets the video's time as a suggestion.
+Measured without the aligner (reference boundary − video time): on vtl-speaker-a (exact
+markers, 25 fps) the closure onset precedes the true /p b m/ start by a median 4.5 ms, 95 %
+within 20 ms; on the EMA sets (MOCHA, Haskins, XRMB lip aperture, 5 starts) by 7–12 ms. The
+release precedes the acoustic end by 13–36 ms and varies (burst, aspiration, nasal release), so
+an end is flagged to be checked, never snapped. With the aligner on vtl-speaker-a, snapping the
+suggested starts brings them from a median 36.5 ms to 7.2 ms off (docs/alignment.md, "Video
+witness"). Before the shared-closure rule the onset of /b/ in /b V m/ was taken for /m/'s,
+and snapping made the suggested starts worse. A /w/ whose narrowest lip width (the rounding
+peak) lies more than a frame outside it is flagged without a suggestion.
 """
 from __future__ import annotations
 
@@ -30,6 +44,9 @@ STOPS = frozenset({"p", "b"})
 MAX_SUGGEST_FRAMES = 3
 """A disagreement larger than this many frames is flagged without a suggestion (check it)."""
 _SHARES_CLOSURE = BILABIALS | {SILENCE}
+LABIAL_CLOSERS = BILABIALS | {"f", "v"}
+"""Phones that bring the lips (near) together: one closure of the video may span several of them
+(/b V m/, /f { m/: a short vowel between need not open the lips past the threshold)."""
 CLOSED_SHARE = 0.2
 
 
@@ -98,6 +115,14 @@ def closures(times: np.ndarray, opening: np.ndarray) -> list[tuple[float | None,
     return out
 
 
+def _midpoint(opening: np.ndarray) -> float:
+    """Halfway between closed and open (the 2nd and 90th percentiles); +inf without data."""
+    a = np.asarray(opening, float)
+    if len(a) < 3 or not np.all(np.isfinite(a)):
+        return float("inf")
+    return float(0.5 * (np.percentile(a, 2) + np.percentile(a, 90)))
+
+
 def _cross(times: np.ndarray, a: np.ndarray, i: int, thr: float) -> float:
     """Time where a crosses thr between frames i and i + 1."""
     d = a[i + 1] - a[i]
@@ -111,6 +136,7 @@ def witness_flags(alignment: Alignment, track: MarkerTrack, fps: float,
     tol = (1.0 / fps) if tolerance is None else float(tolerance)
     times, opening = mouth_opening(track)
     events = closures(times, opening)
+    half_open = _midpoint(opening)
     flags: list[WitnessFlag] = []
     phones = alignment.phones
     for i, p in enumerate(phones):
@@ -120,10 +146,19 @@ def witness_flags(alignment: Alignment, track: MarkerTrack, fps: float,
                      for on, off in events]
             near = [e for e in spans if e[1] >= p.start - 2 * tol and e[0] <= p.end + 2 * tol]
             if not near:
-                flags.append(WitnessFlag(i, "start", p.start, None,
-                                         f"/{p.label}/ but the video shows no lip closure"))
+                # a closure shorter than a frame can fall between two frames: claim none only
+                # where the lips stay more than half open around the whole phone
+                sel = (times >= p.start - tol) & (times <= p.end + tol)
+                if sel.any() and np.min(opening[sel]) > half_open:
+                    flags.append(WitnessFlag(i, "start", p.start, None,
+                                             f"/{p.label}/ but the video shows no lip closure"))
                 continue
-            _, _, on, off = max(near, key=lambda e: min(e[1], p.end) - max(e[0], p.start))
+            c0, c1, on, off = max(near, key=lambda e: min(e[1], p.end) - max(e[0], p.start))
+            # a closure shared with another labial phone: its onset (release) is that phone's
+            if on is not None and _shared(phones, range(i), c0, c1, tol):
+                on = None
+            if off is not None and _shared(phones, range(i + 1, len(phones)), c0, c1, tol):
+                off = None
             prev = phones[i - 1].label if i > 0 else SILENCE
             nxt = phones[i + 1].label if i + 1 < len(phones) else SILENCE
             # lips may rest closed in a pause, and one closure spans two bilabials: no onset
@@ -145,6 +180,12 @@ def witness_flags(alignment: Alignment, track: MarkerTrack, fps: float,
                                              f"/{p.label}/: the lips are most rounded at "
                                              f"{t_round:.3f} s, outside it"))
     return flags
+
+
+def _shared(phones, idx, c0: float, c1: float, tol: float) -> bool:
+    """Whether a labial phone among `idx` overlaps the closure [c0, c1] by over half a frame."""
+    return any(phones[k].label in LABIAL_CLOSERS
+               and min(phones[k].end, c1) - max(phones[k].start, c0) > 0.5 * tol for k in idx)
 
 
 def _flag(i: int, edge: str, t: float, video: float, tol: float, label: str,

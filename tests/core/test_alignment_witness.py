@@ -78,3 +78,54 @@ def test_on_vtl_a_shifted_bilabial_is_flagged_and_snapped_back():
     assert flags and flags[0].video_time is not None
     fixed = snap_to_video(shifted, flags)
     assert abs(fixed.phones[i].start - true) < 0.02
+
+
+def test_a_closure_shared_by_two_labials_witnesses_only_its_own_edges():
+    """/a: b V m a:/ where the short vowel does not reopen the lips: one closure of the video
+    spans /b V m/; its onset is /b/'s and its release /m/'s, so /m/'s start (and /b/'s end)
+    are not compared with them, however the aligner placed them."""
+    a = np.full(40, 12.0)
+    a[10:20] = 1.0
+    a[14:16] = 2.5                   # the short vowel: the lips part a little, below closure
+    tr = _track(a)
+    (on, off), = closures(*mouth_opening(tr))
+    al = Alignment([Interval(0, on, "a:"), Interval(on, 0.55, "b"), Interval(0.55, 0.6, "V"),
+                    Interval(0.6, off, "m"), Interval(off, 1.6, "a:")], xmin=0.0, xmax=1.6)
+    assert witness_flags(al, tr, 25.0) == []
+    labiodental = Alignment([Interval(0, on, "a:"), Interval(on, 0.55, "f"),
+                             Interval(0.55, 0.6, "{"), Interval(0.6, off, "m"),
+                             Interval(off, 1.6, "a:")], xmin=0.0, xmax=1.6)
+    assert witness_flags(labiodental, tr, 25.0) == []
+
+
+def test_a_closure_between_frames_is_not_called_missing():
+    """A 30 ms /m/ at 25 fps: the frames catch the lips only half closed (no sample below the
+    closure threshold), so the video cannot say there was no closure: no flag."""
+    a = np.full(40, 12.0)
+    a[20:23] = 1.0                   # a real closure elsewhere gives the range
+    a[9] = 5.0                       # the undersampled one: half way down in one frame
+    tr = _track(a)
+    al = Alignment([Interval(0, 0.34, "a:"), Interval(0.34, 0.38, "m"),
+                    Interval(0.38, 1.6, "a:")], xmin=0.0, xmax=1.6)
+    assert not [f for f in witness_flags(al, tr, 25.0) if f.phone == 1]
+
+
+def test_an_onset_off_by_frames_is_suggested_up_to_three_and_an_end_is_only_flagged():
+    tr = _closing_track()
+    (on, off), = closures(*mouth_opening(tr))
+
+    def shifted(d):
+        return Alignment([Interval(0, 0.2, "sil"), Interval(0.2, on + d, "a:"),
+                          Interval(on + d, off, "m"), Interval(off, 1.2, "a:")],
+                         xmin=0.0, xmax=1.2)
+    for d in (-0.1, 0.1):                               # 2.5 frames early or late
+        (f,) = witness_flags(shifted(d), tr, 25.0)
+        assert f.edge == "start" and f.video_time == pytest.approx(on, abs=1e-6)
+    (far,) = witness_flags(shifted(-0.2), tr, 25.0)     # 5 frames: check it, no suggestion
+    assert far.edge == "start" and far.video_time is None and "check" in far.reason
+    assert witness_flags(shifted(0.03), tr, 25.0) == []  # within a frame: agrees
+    late_end = Alignment([Interval(0, 0.2, "sil"), Interval(0.2, on, "a:"),
+                          Interval(on, off + 0.1, "m"), Interval(off + 0.1, 1.2, "a:")],
+                         xmin=0.0, xmax=1.2)
+    (f,) = witness_flags(late_end, tr, 25.0)
+    assert f.edge == "end" and f.video_time is None     # the release is a flag, not a fix
