@@ -21,8 +21,9 @@ confidence) on the first data set and reports its AUC there cross-validated by u
 every other data set held out (then the same fitted on the second data set); `--write-model` stores it (resources/alignment/confidence.json is
 written so). `--landmarks` measures, without the aligner, where the acoustic landmarks (energy
 steps) sit relative to each data set's reference boundaries: the labelling convention.
-`--witness` adds the video witness on the corpus: bilabial boundaries before and after snapping (benchmarks/witness_offsets.py measures the video against the reference without the aligner)
-to the lips of `<id>.markers.csv` (video rate).
+`--witness` adds the video witness on the corpus: bilabial boundaries before and after snapping
+to the lips of `<id>.markers.csv` (video rate); benchmarks/witness_offsets.py measures the video
+against the reference boundaries without the aligner.
 Speed: seconds of audio aligned per second (decoding, refinement, confidence), wall clock and
 process CPU time (the latter is what one core gives on a loaded machine), one thread.
 """
