@@ -16,7 +16,13 @@ With `--conditions [NAME ...]` it renders the project's own test conditions inst
 codecs, head motion, fingers, highlights; `--seeds K` clips each) and prints, per condition, the
 issue-9 figures: median error, worst per-clip p99, share of frames > 3 px off that are in the
 review queue, confident-wrong points (auto, > 3 px off), clean frames (all <= 1 px) in the
-queue, and tracking time over decoding time of the same files (whole runs, one thread).
+queue, and tracking time over decoding time of the same files (whole runs, one thread), and
+the targets missed. Median and p99 cover every point (interpolated ones at their filled-in
+position, missing ones as infinite); "(seen)" columns repeat p99 and clean-flagged without the
+points a finger touches (the clip's `covered` events), beside the every-point figures, which
+are the ones judged. docs/tracking.md explains each figure. `--combinations` scores harder
+mixtures of the conditions (`COMBINATIONS`: fingers with glints, blur, teeth; over-exposed
+colours), which are no targets but must fail safe (no confident-wrong points).
 """
 from __future__ import annotations
 
@@ -85,9 +91,14 @@ def evaluate_video(video: Path, alignment=None, truth=None, events=None) -> dict
     finite = err[np.isfinite(err)]
     auto = tr.status[:n] == PointStatus.AUTO
     covered = np.zeros(err.shape, bool)                # points under a finger (unobservable)
-    for ev in events.get("occlusions", []):
-        fr = [f for f in ev["frames"] if f < n]
-        covered[fr, MARKERS.index(ev["marker"])] = True
+    if "covered" in events:                            # every marker a finger touches
+        for f, m in events["covered"]:
+            if f < n:
+                covered[f, MARKERS.index(m)] = True
+    else:                                              # only the marker it was put on
+        for ev in events.get("occlusions", []):
+            fr = [f for f in ev["frames"] if f < n]
+            covered[fr, MARKERS.index(ev["marker"])] = True
     seen_err = err[~covered]
     open_good = good & ~covered.any(axis=1)
     return {
@@ -202,8 +213,9 @@ CONDITION_TARGETS = {"median_px": 0.15, "p99_clip_px": 1.0, "queue_recall": 1.0,
 def evaluate_conditions(names: list[str] | None, seeds: int, out_dir: Path,
                         n_frames: int | None = None) -> list[dict]:
     """One row of figures per condition (clips rendered into out_dir)."""
-    from core.demo.conditions import CONDITIONS, make_clip
-    conds = [c for c in CONDITIONS if not names or c.name in names]
+    from core.demo.conditions import COMBINATIONS, CONDITIONS, make_clip
+    conds = ([c for c in CONDITIONS + COMBINATIONS if c.name in names] if names
+             else list(CONDITIONS))
     table = []
     for c in conds:
         rows, dec, refused = [], 0.0, []
@@ -240,11 +252,31 @@ def evaluate_conditions(names: list[str] | None, seeds: int, out_dir: Path,
     return table
 
 
+def missed_targets(r: dict) -> list[str]:
+    """The issue-9 targets a condition's row misses, on the figures as the issue defines them
+    (every point, every frame); `(seen)` figures are reported beside them, not instead."""
+    t = CONDITION_TARGETS
+    out = []
+    if r["median_px"] > t["median_px"]:
+        out.append("median")
+    if r["p99_clip_px"] > t["p99_clip_px"]:
+        out.append("p99")
+    if r["queue_recall"] < t["queue_recall"]:
+        out.append("queued")
+    if r["confident_wrong"] > t["confident_wrong"]:
+        out.append("conf-wrong")
+    if r["clean_flagged"] > t["clean_flagged"]:
+        out.append("clean")
+    if r["size"] == "1280x720" and r["time_ratio"] > t["time_ratio_720p"]:
+        out.append("time")
+    return out
+
+
 def print_conditions(table: list[dict], out=sys.stdout) -> None:
-    """The per-condition table, with each figure's target."""
+    """The per-condition table, with each figure's target and the targets missed."""
     print(f"{'condition':<17}{'size':>10}{'codec':>6}{'frames':>7}{'median':>8}{'p99max':>8}"
           f"{'(seen)':>7}{'>3px':>6}{'queued':>8}{'conf-wrong':>11}{'clean':>7}{'flagged':>8}"
-          f"{'(seen)':>7}{'t/dec':>7}", file=out)
+          f"{'(seen)':>7}{'t/dec':>7}  missed", file=out)
     for r in table:
         if "frames" not in r:
             print(f"{r['condition']:<17} refused: {'; '.join(r['refused'])}", file=out)
@@ -253,13 +285,18 @@ def print_conditions(table: list[dict], out=sys.stdout) -> None:
               f"{r['median_px']:>8.3f}{r['p99_clip_px']:>8.2f}{r['p99_clip_visible_px']:>7.2f}"
               f"{r['bad_frames']:>6}{100 * r['queue_recall']:>7.1f}%{r['confident_wrong']:>11}"
               f"{r['clean_frames']:>7}{100 * r['clean_flagged']:>7.1f}%"
-              f"{100 * r['clean_visible_flagged']:>6.1f}%{r['time_ratio']:>7.2f}"
+              f"{100 * r['clean_visible_flagged']:>6.1f}%{r['time_ratio']:>7.2f}  "
+              f"{','.join(missed_targets(r)) or '-'}"
               f"{'  refused ' + str(len(r['refused'])) if r['refused'] else ''}", file=out)
     t = CONDITION_TARGETS
     print(f"targets: median <= {t['median_px']} px, p99 per clip <= {t['p99_clip_px']} px, "
           f"queued 100 %, confident-wrong 0, clean flagged <= {100 * t['clean_flagged']:.0f} %,"
-          f" time <= {t['time_ratio_720p']}x decode at 720p (CPU time, whole runs); (seen): without the points under "
-          "a finger / the frames with one", file=out)
+          f" time <= {t['time_ratio_720p']}x decode at 720p (CPU time, whole runs)", file=out)
+    print("median, p99max: error of every point of every frame (an interpolated point at its "
+          "filled-in position, a missing one as infinite); p99max is the worst clip's 99th "
+          "percentile. clean: frames whose points are all within 1 px, share in the review "
+          "queue. (seen): the same without the points a finger touches / the frames with one "
+          "(events 'covered'). missed: targets missed by the every-point figures.", file=out)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -271,9 +308,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--conditions", nargs="*", default=None,
                     help="render and score the test conditions (all, or the named ones)")
+    ap.add_argument("--combinations", action="store_true",
+                    help="render and score the combinations of conditions (fingers with "
+                         "glints, blur, teeth; over-exposed colours) instead")
     ap.add_argument("--seeds", type=int, default=2, help="clips per condition")
     ap.add_argument("--frames", type=int, default=None, help="frames per clip (default: whole)")
     a = ap.parse_args(argv)
+    if a.combinations:
+        from core.demo.conditions import COMBINATIONS
+        a.conditions = [c.name for c in COMBINATIONS]
     if a.conditions is not None:
         import tempfile
         with tempfile.TemporaryDirectory(prefix="vl-conditions-") as tmp:

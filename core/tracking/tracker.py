@@ -14,26 +14,29 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from core.model import PointStatus
 
 from .detect import (
+    CLIP_LEVEL,
     DetectParams,
     blob_shape,
     clip_box,
     components,
     measure,
     measure_lists,
+    peak_level,
     refine,
     to_gray,
 )
-from .identify import CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge
+from .identify import (CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge, linear_sum_assignment,
+                       median)
 from .qc import QCParams, geometry_problems
 
 _AUTO, _FLAGGED, _CORRECTED, _MISSING = (int(PointStatus.AUTO), int(PointStatus.FLAGGED),
                                          int(PointStatus.CORRECTED), int(PointStatus.MISSING))
 _NAN = float("nan")
+_NO_CLIP = (False,) * 64         # no marker clipped (the fast path measures no peaks)
 
 
 @dataclass(frozen=True)
@@ -88,7 +91,19 @@ class Tracker:
         _, _, contrast, _, _, half = measure(gray, xy0[:, 0], xy0[:, 1], self.win)
         # each marker's own look: contrast and area above half height, updated as it goes
         self.ref_halfarea = np.maximum(half, 1.0).tolist()
-        self.ref_contrast = np.maximum(contrast, self.dp.min_contrast).tolist()
+        # (at least the detector's minimum; a clipped marker on over-exposed skin: its own)
+        floor = np.array([self.dp.clipped_min_contrast if peak_level(gray, x, y) >= CLIP_LEVEL
+                          else self.dp.min_contrast for x, y in xy0.tolist()])
+        self.ref_contrast = np.maximum(contrast, floor).tolist()
+        # and its peak grey level: a white marker is the brightest thing around it, while skin
+        # between a finger and a shadow, or a lip highlight, can stand out as much but peaks lower
+        self.ref_peak = [float(peak_level(gray, x, y)) for x, y in xy0.tolist()]
+        self._peaks: list[float] | None = None
+        self._rc_top = max(self.ref_contrast)         # the most contrasted marker's (per frame)
+        self._clipped: list[bool] | None = None       # per marker, set by _detect for _finish
+        self._near: list[list[tuple[float, float, int]]] = [[] for _ in range(self.m)]
+        self._steps = 0                               # frames stepped
+        self._pred: list[tuple[float, float]] = []    # this frame's predictions (_detect)
         self.prev_frame = frame
         self.prev_xy = xy0.tolist()
         self._gmin = params.gate_min_frac * self.scale
@@ -114,6 +129,7 @@ class Tracker:
 
     def step(self, frame: np.ndarray, fixed: dict[int, np.ndarray] | None = None) -> StepResult:
         """Track one new frame; `fixed` maps marker index to a trusted (corrected) position."""
+        self._steps += 1
         pred = self.kf.predict()
         gate = self.gates()
         if fixed:
@@ -179,6 +195,7 @@ class Tracker:
         win = self.win
         r = self.radius
         q = self.p.qc
+        self._rc_top = max(self.ref_contrast)
         # ROI: each prediction's gate, plus room for a candidate's centroid window
         pad = r + win + 3 + self.p.roi_margin
         x0 = math.floor(min(p[0] - g for p, g in zip(pred, gate)) - pad)
@@ -196,9 +213,16 @@ class Tracker:
             cx, cy, hh, ok, sh, ar = measure_lists(gray, [rows[j][0] for j in cand],
                                                    [rows[j][1] for j in cand], win, shape=el)
             min_c = self.dp.min_contrast
+            clip_c = self.dp.clipped_min_contrast
             for x, y, h, o, s_, a_, j, e in zip(cx, cy, hh, ok, sh, ar, cand, el):
-                if o and h >= min_c:
-                    cands.append([x + x0, y + y0, h, s_, j, a_, e])
+                if not o or h < clip_c:
+                    continue
+                # a peak at the sensor's white (as white markers usually are): its contrast is
+                # only the headroom its surround leaves, not evidence of what it is
+                peak = peak_level(gray, x, y)
+                clipped = peak >= CLIP_LEVEL
+                if h >= min_c or clipped:
+                    cands.append([x + x0, y + y0, h, s_, j, a_, e, clipped, peak])
             if len(cands) > 1:
                 cands = _dedupe(cands, rows, max(r, 2.0))
         if fixed and cands:                  # a corrected point owns its blob
@@ -206,11 +230,14 @@ class Tracker:
             cands = [c for c in cands if all((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 > lim
                                              for p in fixed.values())]
         free = [i for i in range(m) if not fixed or i not in fixed]
+        self._pred = pred
         match, dist = _match(pred, gate, cands, free, self._looks)
         xy = [[_NAN, _NAN] for _ in range(m)]
         reasons: list[list[str]] = [[] for _ in range(m)]
         contrast = [0.0] * m
         area = [0.0] * m
+        clipped = self._clipped = [False] * m
+        peaks = self._peaks = [-1.0] * m
         for i in free:
             j = match[i]
             if j >= 0:
@@ -218,6 +245,8 @@ class Tracker:
                 xy[i] = [c[0], c[1]]
                 contrast[i] = c[2]
                 area[i] = c[5]
+                clipped[i] = c[7]
+                peaks[i] = c[8]
         measured = [match[i] >= 0 for i in range(m)]
         lost = [i for i in free if match[i] < 0]
         rescue = [i for i in lost if self.last_age[i] == 0]
@@ -231,6 +260,7 @@ class Tracker:
         # checks that need the detections: extra blobs in a gate, distractors
         used = set(j for j in match if j >= 0)
         spare = [c for j, c in enumerate(cands) if j not in used]
+        self._remember_neighbours(xy, match, spare)
         for i in free:
             if not (measured[i] or bridged[i]):
                 continue
@@ -274,10 +304,13 @@ class Tracker:
         limit = q.jump_frac * self.scale
         gmin = self._gmin
         have = [a or b for a, b in zip(measured, bridged)]
+        clipped = self._clipped or _NO_CLIP                # set by _detect only
+        peaks = self._peaks
+        self._clipped = self._peaks = None
         for i in range(m):
             r = reasons[i]
             if measured[i]:
-                if contrast[i] < low_c * rc[i]:
+                if contrast[i] < low_c * rc[i] and not clipped[i]:
                     r.append("low_contrast")
                 if area[i] < occ_a * ra[i]:                  # partly covered
                     r.append("occlusion")
@@ -292,12 +325,14 @@ class Tracker:
         for i in geometry_problems(xy, self.ref_width, q):
             if have[i] and "geometry" not in reasons[i]:
                 reasons[i].append("geometry")
+        self._credible(xy, have, measured, bridged, dist, reasons, status)
         self._collapse(xy, have, measured, bridged, dist, pred, reasons, status)
         # status and confidence, then the filters and the reference statistics
         kf = self.kf
         ema = self.p.ema
         clean = True
         seen = []                                   # markers whose filter takes this position
+        face = self._face_step(xy, measured) if not all(have) else (0.0, 0.0)
         for i in range(m):
             if status[i] == _CORRECTED:
                 kf.reset(i, xy[i], vel=(kf.vx[i], kf.vy[i]))
@@ -307,7 +342,13 @@ class Tracker:
                 continue
             if not have[i]:
                 status[i] = _MISSING
-                kf.damp(i, 0.5)                               # lost: stop drifting
+                # a hidden marker is looked for where it was last seen, moved with the face:
+                # its own velocity (perhaps from a bad last measurement) would carry the
+                # prediction away until the marker, back in view, lay outside every gate
+                bx, by = (last[i][0], last[i][1]) if age[i] == 0 else (kf.x[i], kf.y[i])
+                kf.x[i] = bx + face[0]
+                kf.y[i] = by + face[1]
+                kf.vx[i] = kf.vy[i] = 0.0
                 age[i] += 1
                 clean = False
                 continue
@@ -333,6 +374,8 @@ class Tracker:
                 else:
                     rc[i] += ema * (contrast[i] - rc[i])
                     ra[i] += ema * (area[i] - ra[i])
+                    if peaks and peaks[i] >= 0:
+                        self.ref_peak[i] += ema * (peaks[i] - self.ref_peak[i])
                 conf[i] = cf
             seen.append(i)
             last[i] = xy[i]
@@ -341,13 +384,64 @@ class Tracker:
         if len(self._widths) < 10 and measured[LEFT] and measured[RIGHT]:
             self._widths.append(math.hypot(xy[RIGHT][0] - xy[LEFT][0],
                                            xy[RIGHT][1] - xy[LEFT][1]))
-            self.ref_width = float(np.median(self._widths))
+            self.ref_width = float(median(self._widths))
         self.prev_frame = frame
         self.prev_xy = [xy[i] if have[i] or status[i] == _CORRECTED else [kf.x[i], kf.y[i]]
                         for i in range(m)]
         self._clean = clean
         return StepResult(np.array(xy), np.array(status, dtype=np.int8),
                           np.array(conf, dtype=np.float32), reasons)
+
+    def _face_step(self, xy, measured) -> tuple[float, float]:
+        """How the face moved since the last frame: the median step of the markers measured
+        on both frames (none if fewer than two)."""
+        prev, age = self.prev_xy, self.last_age
+        steps = [(xy[i][0] - prev[i][0], xy[i][1] - prev[i][1]) for i in range(self.m)
+                 if measured[i] and age[i] == 0]
+        k = len(steps)
+        if k < 2:
+            return 0.0, 0.0
+        sx = sorted(v[0] for v in steps)
+        sy = sorted(v[1] for v in steps)
+        return 0.5 * (sx[(k - 1) // 2] + sx[k // 2]), 0.5 * (sy[(k - 1) // 2] + sy[k // 2])
+
+    def _credible(self, xy, have, measured, bridged, dist, reasons, status) -> None:
+        """Unplace the points whose position is not evidence of the marker (they become missing,
+        so they are interpolated and stay in the review queue, and the filter does not follow).
+
+        - A jump (faster than a face moves) is some other blob; a blob smaller or fainter than
+          the marker's own (`occlusion`, `low_contrast`) is a marker partly covered, whose
+          centroid lies on the visible part, or the edge of what covers it.
+        - A point carried by optical flow only is kept unless it jumped or left the layout.
+        - A marker that was not seen on the previous frame (covered by a finger, lost) is found
+          again only on a blob that looks like it on its own: its size and contrast, alone in
+          its gate, in the layout, no farther than a frame's speech movement (`jump`) from
+          where it was hidden (the prediction: where it was last seen, moved with the face),
+          and not where a blob beside it was while it was visible (`_remember_neighbours`).
+          A bright neighbour pulling its centroid (`distractor`) is kept and flagged if it is
+          close to that prediction. Anything else (the finger's edge, a partly uncovered
+          marker, a lip highlight) is not placed: it stays missing, in the review queue.
+        """
+        if not any(reasons):
+            return
+        age = self.last_age
+        for i in range(self.m):
+            r = reasons[i]
+            if not (have[i] and r) or status[i] == _CORRECTED:
+                continue
+            if bridged[i]:
+                drop = "jump" in r or "geometry" in r
+            elif age[i]:
+                # a bright neighbour pulling the centroid is allowed close to where the marker
+                # was hidden (as in _rescue), not farther
+                drop = r != ["distractor"] or dist[i] > 0.5 * self._gmin
+            else:                               # partly hidden, or some other blob
+                drop = "jump" in r or "occlusion" in r or "low_contrast" in r
+            if drop:
+                have[i] = measured[i] = bridged[i] = False
+                xy[i] = [_NAN, _NAN]
+                if "missing" not in r:
+                    r.insert(0, "missing")
 
     def _collapse(self, xy, have, measured, bridged, dist, pred, reasons, status) -> None:
         """Two markers on one blob are never both right: the one farther from its prediction
@@ -396,7 +490,10 @@ class Tracker:
             rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
             # a bright neighbour in the surround (teeth below an upper-lip marker at low
             # resolution) lowers the measured contrast: accept down to the QC's own limit
-            if not (self.p.qc.low_contrast * rc <= c[2] <= 1.8 * rc
+            clip = peak_level(gray, float(cx[j]), float(cy[j])) >= CLIP_LEVEL
+            if not ((self.p.qc.low_contrast * rc <= c[2] or (
+                        clip and c[2] >= self.dp.clipped_min_contrast))
+                    and c[2] <= 1.8 * max(rc, self._rc_top)
                     and 0.65 * ra <= c[5] <= 1.5 * ra and d <= 0.5 * self._gmin):
                 continue
             if any(measured[k] and (xy[k][0] - x) ** 2 + (xy[k][1] - y) ** 2 < lim
@@ -405,13 +502,58 @@ class Tracker:
             xy[i] = [x, y]
             measured[i] = True
             contrast[i], area[i], dist[i] = c[2], c[5], d
+            self._clipped[i] = clip
             if c[3] > self._shift:
                 reasons[i].append("distractor")
 
-    def _looks(self, i: int, c: list[float]) -> bool:
-        """Whether candidate c = [x, y, contrast, shift, row, area] could be marker i."""
+    def _remember_neighbours(self, xy, match, spare) -> None:
+        """For each marker seen here, the offsets of the marker-like blobs beside it (3 marker
+        radii to a gate away) that are no marker (lip highlights, glints), each remembered for
+        four full detections after it was last seen there. When the marker is
+        covered they are still there, where they were relative to it, and `_looks` does not
+        take them for it: the marker is missing instead of jumping onto a highlight."""
+        if not spare:
+            return
+        reach = (self._gmax + self.radius) ** 2
+        close = (3.0 * self.radius) ** 2           # nearer ones touch it: extra_detection
+        same = (2.0 * self.radius) ** 2
+        now = self._steps
+        keep = 4 * self.p.full_every                # frames a neighbour is remembered unseen
+        for i in range(self.m):
+            if match[i] < 0 or self.last_age[i]:
+                continue
+            x, y = xy[i]
+            new = [(c[0] - x, c[1] - y, now) for c in spare
+                   if close < (c[0] - x) ** 2 + (c[1] - y) ** 2 <= reach
+                   and self._looks(i, c, False)]
+            # a frame that misses one (a finger over it) does not forget it at once
+            old = [o for o in self._near[i] if now - o[2] <= keep
+                   and all((o[0] - a) ** 2 + (o[1] - b) ** 2 >= same for a, b, _ in new)]
+            self._near[i] = new + old
+
+    def _looks(self, i: int, c: list[float], beside: bool = True) -> bool:
+        """Whether candidate c = [x, y, contrast, shift, row, area] could be marker i.
+
+        Size is the marker's own; contrast must reach 0.4 of its own, but may exceed it as far
+        as 2.5 times the most contrasted marker's: a lip marker's contrast is measured against
+        the median of its surround, which jumps when the lip edge (bright skin on one side, lip
+        on the other) crosses it, so a marker can be three times as contrasted as when it was
+        first seen, while nothing brighter than every marker is a marker. A clipped candidate
+        (its peak at the sensor's white, over-exposed surround) passed the detector's clipped
+        contrast and is judged by its size: its contrast only says how bright its surround is.
+        Its peak must come within half its contrast of the marker's own peak level.
+        """
         rc, ra = self.ref_contrast[i], self.ref_halfarea[i]
-        return 0.4 * rc <= c[2] <= 2.5 * rc and 0.45 * ra <= c[5] <= 1.6 * ra
+        if not ((0.4 * rc <= c[2] or c[7]) and c[2] <= 2.5 * self._rc_top
+                and 0.45 * ra <= c[5] <= 1.6 * ra and c[8] >= self.ref_peak[i] - 0.5 * rc):
+            return False
+        if beside and self._near[i]:        # not a blob that was beside it while it was seen
+            px, py = self._pred[i]
+            lim = (2.0 * self.radius) ** 2
+            for ox, oy, _ in self._near[i]:
+                if (c[0] - px - ox) ** 2 + (c[1] - py - oy) ** 2 < lim:
+                    return False
+        return True
 
     # ------------------------------------------------------------------------------------------
     def _bridge(self, frame, lost, pred, gate, xy, bridged, reasons) -> None:
@@ -437,7 +579,10 @@ class Tracker:
         area, _ = blob_shape(g1, cx, cy, self.win)
         ref_c = np.array(self.ref_contrast)[idx]
         ref_h = np.array(self.ref_halfarea)[idx]
-        real = ok & ok2 & (height >= 0.6 * ref_c) & (area >= 0.6 * ref_h)
+        # flow carries a position forward from where the marker was seen on the previous frame
+        # (measured or bridged); it cannot start from the filter's guess for a hidden marker
+        seen = np.array([self.last_age[i] == 0 for i in lost])
+        real = seen & ok & ok2 & (height >= 0.6 * ref_c) & (area >= 0.6 * ref_h)
         # a marker-shaped peak at the prediction itself? if not, something covers it
         pa, pc = blob_shape(g1, prd[:, 0] - bx0, prd[:, 1] - by0, self.win)
         for j, i in enumerate(lost):
