@@ -16,7 +16,8 @@ With `--conditions [NAME ...]` it renders the project's own test conditions inst
 codecs, head motion, fingers, highlights; `--seeds K` clips each) and prints, per condition, the
 issue-9 figures: median error, worst per-clip p99, share of frames > 3 px off that are in the
 review queue, confident-wrong points (auto, > 3 px off), clean frames (all <= 1 px) in the
-queue, and tracking time over decoding time of the same files (whole runs, one thread), and
+queue (judged against the <= 2 % target) and, beside it, clean frames with a point whose
+status is flagged ("st-flg", the same target on issue 9's literal "flagged"), and tracking time over decoding time of the same files (whole runs, one thread), and
 the targets missed. Median and p99 cover every point (interpolated ones at their filled-in
 position, missing ones as infinite); "(seen)" columns repeat p99 and clean-flagged without the
 points a finger touches (the clip's `covered` events), beside the every-point figures, which
@@ -74,7 +75,8 @@ def evaluate_video(video: Path, alignment=None, truth=None, events=None) -> dict
     n = min(tr.n_frames, len(truth))
     err = np.hypot(*(tr.xy[:n] - truth[:n]).transpose(2, 0, 1))          # (n, 6)
     err = np.where(np.isfinite(err), err, np.inf)
-    flagged = flagged_frames(tr)[:n]
+    flagged = flagged_frames(tr)[:n]                  # in the review queue
+    status_flagged = (tr.status[:n] == PointStatus.FLAGGED).any(axis=1)
     worst = err.max(axis=1)
     bad = worst > 3.0
     good = worst <= 1.0
@@ -112,6 +114,7 @@ def evaluate_video(video: Path, alignment=None, truth=None, events=None) -> dict
         "max_finite_px": float(finite.max()) if len(finite) else float("nan"),
         "bad_frames": int(bad.sum()), "bad_flagged": int((bad & flagged).sum()),
         "good_frames": int(good.sum()), "good_flagged": int((good & flagged).sum()),
+        "good_status_flagged": int((good & status_flagged).sum()),
         "flagged_frames": int(flagged.sum()), "flags": res.report.flags_by_reason,
         "occlusions": occ, "flicker": [e["frames"] for e in events.get("flicker", [])],
         "errors": err,                      # kept for the totals; dropped from JSON
@@ -137,6 +140,8 @@ def totals(rows: list[dict]) -> dict:
         "recall": (sum(r["bad_flagged"] for r in rows) / bad) if bad else 1.0,
         "good_frames": good, "good_flagged": sum(r["good_flagged"] for r in rows),
         "false_flag_rate": (sum(r["good_flagged"] for r in rows) / good) if good else 0.0,
+        "good_status_flagged": sum(r["good_status_flagged"] for r in rows),
+        "status_flag_rate": (sum(r["good_status_flagged"] for r in rows) / good) if good else 0.0,
         "flagged_frames": sum(r["flagged_frames"] for r in rows),
         "occlusion_events": len(occ),
         "occlusion_events_flagged": sum(1 for o in occ if o["all_flagged"]),
@@ -186,8 +191,10 @@ def print_table(rows: list[dict], tot: dict, out=sys.stdout) -> None:
           f" px, points without position {tot['no_position']}", file=out)
     print(f"  frames with a point > 3 px off: {tot['bad_frames']}, flagged {tot['bad_flagged']} "
           f"(recall {100 * tot['recall']:.1f} %)", file=out)
-    print(f"  frames with all points <= 1 px: {tot['good_frames']}, flagged "
-          f"{tot['good_flagged']} ({100 * tot['false_flag_rate']:.2f} %)", file=out)
+    print(f"  frames with all points <= 1 px: {tot['good_frames']}, in the review queue "
+          f"{tot['good_flagged']} ({100 * tot['false_flag_rate']:.2f} %), with a point of "
+          f"status flagged {tot['good_status_flagged']} ({100 * tot['status_flag_rate']:.2f} %)",
+          file=out)
     print(f"  occlusion events: {tot['occlusion_events']}, flagged on every frame: "
           f"{tot['occlusion_events_flagged']}", file=out)
     print(f"  tracking time {tot['seconds']} s ({tot['fps_tracked']} frames/s)", file=out)
@@ -244,6 +251,7 @@ def evaluate_conditions(names: list[str] | None, seeds: int, out_dir: Path,
             "bad_frames": tot["bad_frames"], "queue_recall": tot["recall"],
             "confident_wrong": sum(r["confident_wrong"] for r in rows),
             "clean_frames": tot["good_frames"], "clean_flagged": tot["false_flag_rate"],
+            "clean_status_flagged": tot["status_flag_rate"],
             "track_s": round(trk, 2), "decode_s": round(dec, 2),
             "time_ratio": round(trk / dec, 2) if dec else float("nan"), "refused": refused,
             "flags": {k: sum(r["flags"].get(k, 0) for r in rows)
@@ -267,6 +275,8 @@ def missed_targets(r: dict) -> list[str]:
         out.append("conf-wrong")
     if r["clean_flagged"] > t["clean_flagged"]:
         out.append("clean")
+    if r.get("clean_status_flagged", 0.0) > t["clean_flagged"]:
+        out.append("st-flg")              # the same target on the status-flagged share
     if r["size"] == "1280x720" and r["time_ratio"] > t["time_ratio_720p"]:
         out.append("time")
     return out
@@ -276,7 +286,7 @@ def print_conditions(table: list[dict], out=sys.stdout) -> None:
     """The per-condition table, with each figure's target and the targets missed."""
     print(f"{'condition':<17}{'size':>10}{'codec':>6}{'frames':>7}{'median':>8}{'p99max':>8}"
           f"{'(seen)':>7}{'>3px':>6}{'queued':>8}{'conf-wrong':>11}{'clean':>7}{'flagged':>8}"
-          f"{'(seen)':>7}{'t/dec':>7}  missed", file=out)
+          f"{'(seen)':>7}{'st-flg':>7}{'t/dec':>7}  missed", file=out)
     for r in table:
         if "frames" not in r:
             print(f"{r['condition']:<17} refused: {'; '.join(r['refused'])}", file=out)
@@ -285,7 +295,8 @@ def print_conditions(table: list[dict], out=sys.stdout) -> None:
               f"{r['median_px']:>8.3f}{r['p99_clip_px']:>8.2f}{r['p99_clip_visible_px']:>7.2f}"
               f"{r['bad_frames']:>6}{100 * r['queue_recall']:>7.1f}%{r['confident_wrong']:>11}"
               f"{r['clean_frames']:>7}{100 * r['clean_flagged']:>7.1f}%"
-              f"{100 * r['clean_visible_flagged']:>6.1f}%{r['time_ratio']:>7.2f}  "
+              f"{100 * r['clean_visible_flagged']:>6.1f}%"
+              f"{100 * r.get('clean_status_flagged', float('nan')):>6.1f}%{r['time_ratio']:>7.2f}  "
               f"{','.join(missed_targets(r)) or '-'}"
               f"{'  refused ' + str(len(r['refused'])) if r['refused'] else ''}", file=out)
     t = CONDITION_TARGETS
@@ -294,8 +305,10 @@ def print_conditions(table: list[dict], out=sys.stdout) -> None:
           f" time <= {t['time_ratio_720p']}x decode at 720p (CPU time, whole runs)", file=out)
     print("median, p99max: error of every point of every frame (an interpolated point at its "
           "filled-in position, a missing one as infinite); p99max is the worst clip's 99th "
-          "percentile. clean: frames whose points are all within 1 px, share in the review "
-          "queue. (seen): the same without the points a finger touches / the frames with one "
+          "percentile. clean: frames whose points are all within 1 px; flagged: their share in "
+          "the review queue (a flagged, missing or interpolated point, or a frame flag), judged "
+          "against the <= 2 % target; st-flg: their share with a point whose status is flagged "
+          "(issue 9 row 5's literal wording), printed beside it, not instead. (seen): the same without the points a finger touches / the frames with one "
           "(events 'covered'). missed: targets missed by the every-point figures.", file=out)
 
 
