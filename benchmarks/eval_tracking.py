@@ -115,6 +115,8 @@ def evaluate_video(video: Path, alignment=None, truth=None, events=None) -> dict
         "bad_frames": int(bad.sum()), "bad_flagged": int((bad & flagged).sum()),
         "good_frames": int(good.sum()), "good_flagged": int((good & flagged).sum()),
         "good_status_flagged": int((good & status_flagged).sum()),
+        "good_unobserved": int((good & np.isin(tr.status[:n], (PointStatus.INTERPOLATED,
+                                                              PointStatus.MISSING)).any(axis=1)).sum()),
         "flagged_frames": int(flagged.sum()), "flags": res.report.flags_by_reason,
         "occlusions": occ, "flicker": [e["frames"] for e in events.get("flicker", [])],
         "errors": err,                      # kept for the totals; dropped from JSON
