@@ -9,7 +9,7 @@ fitted on K recordings, whose reference phones play the hand-made alignments, an
 automatic alignments of the *other* recordings only; the boundary error there (share within
 20 ms, median |error|) is reported before (uncalibrated) and after, pooled over the draws.
 
-Data: vtl-speaker-a (120 utterances; reference = the synthesiser's phone times), K = 5, 10, 20;
+Data: vtl-speaker-a (120 utterances; reference = the synthesiser's phone times), K = 5, 10, 20, 40;
 the emuR ae demo (7 utterances, hand-corrected labels), K = 3 and 5, every subset (35 and 21).
 Variants: the levels below the class (direction; manners either side; and phones either side)
 and the shrinkage prior (weight n / (n + prior)); the per-class figures of the default.
@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     cache = Path(args.cache) if args.cache else None
     sets = []
     if args.corpus and (Path(args.corpus) / "corpus.json").is_file():
-        sets.append((Path(args.corpus).name, corpus_items(Path(args.corpus)), (5, 10, 20)))
+        sets.append((Path(args.corpus).name, corpus_items(Path(args.corpus)), (5, 10, 20, 40)))
     if args.realdata and (Path(args.realdata) / "emuR_ae_demo").is_dir():
         sets.append(("emuR ae (hand labels)", emur_items(Path(args.realdata) / "emuR_ae_demo"),
                      (3, 5)))

@@ -382,7 +382,9 @@ def _md_trees(d: dict) -> list[str]:
            "|---" * (len(chans) + 6) + "|"]
     for alg, row in d["models"].items():
         cells = [_fmt(row["rmse"].get(c)) for c in chans]
-        name = row.get("label", alg) + (" *(baseline)*" if row.get("baseline") else "")
+        name = row.get("label", alg)
+        if row.get("baseline") and "baseline" not in name:
+            name += " *(baseline)*"
         leaves = "–" if row.get("leaves") is None else str(row["leaves"])
         out.append(f"| {name} | " + " | ".join(cells) +
                    f" | {_fmt(row['mean_rmse'])} | {_fmt(row.get('x_dtr'))} | "

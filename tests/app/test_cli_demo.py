@@ -93,8 +93,9 @@ def test_demo_run_headless_writes_the_report(tmp_path, capsys, monkeypatch):
     md = (out / "report.md").read_text()
     assert md.startswith("# VisemeLab demo run") and f"{db['trivisemes']} trivisemes" in md
     if stages["trees"]["status"] == "ok":            # the baselines are in the table, marked
-        assert "DecisionTreeRegressor (baseline) *(baseline)*" in md and "× DTR" in md
-        assert "static viseme (baseline) *(baseline)*" in md
+        assert "| DecisionTreeRegressor (baseline) |" in md and "× DTR" in md
+        assert "| static viseme (baseline) |" in md
+        assert md.count("(baseline)") == md.count("(baseline) |")      # said once per row
     assert str(out / "report.md") in text and (out / "demo.vlab").exists()
 
     # a second run reuses the corpus and the project, and reports the same database
