@@ -1,7 +1,7 @@
 """Check an exported animation script in real Blender (bpy as a Python module, its own venv).
 
-Run: .venv/bin/python benchmarks/check_blender.py [SCRIPT.py] [--venv DIR] [--install]
-Without SCRIPT, exports one first: `visemelab say` (espeak-ng audio) with a model trained on
+Run: .venv/bin/python benchmarks/check_blender.py [SCRIPT.py] [--algorithm best] [--venv DIR] [--install]
+Without SCRIPT, exports one first: `visemelab say` (espeak-ng audio) with a model (default `best`) trained on
 ../shared/corpus/vtl-speaker-a (or the demo corpus), default shape-key map fitted to the model.
 bpy (bpy==5.0.1 for CPython 3.11, about 370 MB) is installed into DIR (default
 /tmp/visemelab-bpy, never the project's venv) only with --install. In Blender, the script runs
@@ -54,7 +54,7 @@ def ensure_venv(venv: Path, install: bool) -> Path:
     return py
 
 
-def export_script(out: Path) -> Path:
+def export_script(out: Path, algorithm: str = "best") -> Path:
     """`visemelab say` → a Blender script (with its WAV) in `out`, from a freshly trained model."""
     env = dict(os.environ, PYTHONPATH=str(REPO))
     shared = Path(os.environ.get("VISEMELAB_SHARED", REPO.parent / "shared")) / "corpus" / "vtl-speaker-a"
@@ -62,8 +62,8 @@ def export_script(out: Path) -> Path:
     if corpus == out / "demo":
         subprocess.run([sys.executable, "-m", "app", "demo", "-o", str(corpus), "--n", "8"],
                        check=True, env=env, cwd=REPO)
-    model = out / "md.json"
-    subprocess.run([sys.executable, "-m", "app", "train", str(corpus), "--algorithm", "md-cart",
+    model = out / ("model.json" if algorithm in ("md-cart", "km-cart", "ss-cart") else "model.npz")
+    subprocess.run([sys.executable, "-m", "app", "train", str(corpus), "--algorithm", algorithm,
                     "-o", str(model), "--quiet"], check=True, env=env, cwd=REPO)
     script = out / "say.py"
     subprocess.run([sys.executable, "-m", "app", "say", "Bob will place the blue pin at F two now",
@@ -176,6 +176,8 @@ def main(argv=None) -> int:
     ap.add_argument("script", nargs="?", type=Path, help="an exported Blender script (.py)")
     ap.add_argument("--venv", type=Path, default=Path(tempfile.gettempdir()) / "visemelab-bpy",
                     help="where bpy lives (default /tmp/visemelab-bpy); never the project venv")
+    ap.add_argument("--algorithm", default="best",
+                    help="model family to train for the exported script (default best)")
     ap.add_argument("--install", action="store_true", help=f"install {BPY} into --venv if missing")
     a = ap.parse_args(argv)
     if a.venv.resolve() == (REPO / ".venv").resolve() or a.venv.resolve() == Path(sys.prefix).resolve():
@@ -183,7 +185,7 @@ def main(argv=None) -> int:
     py = ensure_venv(a.venv, a.install)
     with tempfile.TemporaryDirectory(prefix="visemelab-blender-") as tmp:
         tmp = Path(tmp)
-        script = a.script.resolve() if a.script else export_script(tmp)
+        script = a.script.resolve() if a.script else export_script(tmp, a.algorithm)
         exp = expected(script)
         (tmp / "expected.json").write_text(json.dumps(exp))
         (tmp / "inner.py").write_text(INNER)
