@@ -50,7 +50,8 @@ def ensure_venv(venv: Path, install: bool) -> Path:
     if not py.exists():
         subprocess.run([base, "-m", "venv", str(venv)], check=True)
     print(f"installing {BPY} into {venv} ...", flush=True)
-    subprocess.run([str(py), "-m", "pip", "install", "-q", BPY], check=True)
+    clean = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}   # not the project's packages
+    subprocess.run([str(py), "-m", "pip", "install", "-q", BPY], check=True, env=clean)
     return py
 
 
