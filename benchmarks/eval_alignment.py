@@ -120,23 +120,9 @@ def _inventory():
 
 
 def phone_class(left: str, right: str, inv=None) -> str:
-    """The class of the boundary between reference phones `left` and `right`."""
-    inv = inv or _inventory()
-
-    def has(lab, a):
-        try:
-            return inv.has(lab, a)
-        except Exception:
-            return False
-    if has(left, "stop") or has(left, "affricate"):
-        return "stop release"
-    if has(right, "fricative") or has(right, "affricate"):
-        return "fricative onset"
-    if has(left, "vowel") and has(right, "vowel"):
-        return "vowel-vowel"
-    if has(left, "nasal") or has(right, "nasal"):
-        return "nasal"
-    return "other"
+    """The class of the boundary between reference phones `left` and `right` (the calibration's)."""
+    from core.alignment.calibrate import boundary_class
+    return boundary_class(left, right, inv)
 
 
 @dataclass

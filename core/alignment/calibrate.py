@@ -54,8 +54,8 @@ def _inventory():
 
 
 def boundary_class(left: str, right: str, inv=None) -> str:
-    """The class of the boundary between phones `left` and `right` (the rules of
-    benchmarks/eval_alignment.py's phone_class)."""
+    """The class of the boundary between phones `left` and `right` (stop release, fricative
+    onset, vowel-vowel, nasal or other; benchmarks/eval_alignment.py reports by these too)."""
     inv = inv or _inventory()
 
     def has(lab, a):
