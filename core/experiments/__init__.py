@@ -5,7 +5,8 @@ from .protocol import (ALGORITHMS, BASELINES, IMPROVEMENT_VALUES, OCCUPANCY_VALU
                        TRAINING_SIZES, TREE_ALGORITHMS, Split, make_split, read_ids, task_seed,
                        write_ids)
 from .runner import ExperimentData, Settings, Task, TaskResult, fit_predictor, prepare, run_tasks
-from .suites import (KINDS, ExperimentConfig, ExperimentOutput, final, run_experiment,
+from .driver import run_experiment
+from .suites import (KINDS, ExperimentConfig, ExperimentOutput, final,
                      sweep_improvement, sweep_occupancy, training_size)
 
 __all__ = ["ALGORITHMS", "BASELINES", "IMPROVEMENT_VALUES", "OCCUPANCY_VALUES", "TRAINING_SIZES",
