@@ -29,8 +29,8 @@ from .detect import (
     refine,
     to_gray,
 )
-from .identify import (CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge, linear_sum_assignment,
-                       median)
+from .candidates import box_near, dedupe, gated_match
+from .identify import CHIN, LEFT, NOSE, RIGHT, KalmanCV, flow_bridge, median
 from .qc import QCParams, geometry_problems
 
 _AUTO, _FLAGGED, _CORRECTED, _MISSING = (int(PointStatus.AUTO), int(PointStatus.FLAGGED),
@@ -224,14 +224,14 @@ class Tracker:
                 if h >= min_c or clipped:
                     cands.append([x + x0, y + y0, h, s_, j, a_, e, clipped, peak])
             if len(cands) > 1:
-                cands = _dedupe(cands, rows, max(r, 2.0))
+                cands = dedupe(cands, rows, max(r, 2.0))
         if fixed and cands:                  # a corrected point owns its blob
             lim = max(2.0, r) ** 2
             cands = [c for c in cands if all((c[0] - p[0]) ** 2 + (c[1] - p[1]) ** 2 > lim
                                              for p in fixed.values())]
         free = [i for i in range(m) if not fixed or i not in fixed]
         self._pred = pred
-        match, dist = _match(pred, gate, cands, free, self._looks)
+        match, dist = gated_match(pred, gate, cands, free, self._looks)
         xy = [[_NAN, _NAN] for _ in range(m)]
         reasons: list[list[str]] = [[] for _ in range(m)]
         contrast = [0.0] * m
@@ -281,7 +281,7 @@ class Tracker:
                 if c[6] > self._elong and "distractor" not in reasons[i]:
                     reasons[i].append("distractor")  # not round: something bright joins it
                 if c[3] > 2 * self._shift or (
-                        c[3] > self._shift and _box_near(rows, c[4], c[0] - x0, c[1] - y0,
+                        c[3] > self._shift and box_near(rows, c[4], c[0] - x0, c[1] - y0,
                                                          win + q.distractor_gap)):
                     reasons[i].append("distractor")  # teeth or a highlight pulls the centroid
         return xy, measured, bridged, contrast, area, dist, reasons
@@ -592,73 +592,3 @@ class Tracker:
                 bridged[i] = True
             elif pc[j] < 0.5 * ref_c[j] or pa[j] < 0.5 * ref_h[j]:
                 reasons[i].append("occlusion")
-
-
-def _dedupe(cands: list[list[float]], rows: list[tuple], lim: float) -> list[list[float]]:
-    """Candidates that refined onto the same spot (fragments of one blob): keep the largest."""
-    drop = set()
-    l2 = lim * lim
-    for u in range(len(cands)):
-        for v in range(u + 1, len(cands)):
-            a, b = cands[u], cands[v]
-            if (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 < l2:
-                drop.add(u if rows[a[4]][2] < rows[b[4]][2] else v)
-    return [c for j, c in enumerate(cands) if j not in drop] if drop else cands
-
-
-def _match(pred, gate, cands, free, looks=None) -> tuple[list[int], list[float]]:
-    """Gated assignment of candidates to markers: direct when unambiguous, else Hungarian.
-
-    `looks(i, cand)` (optional) says whether a candidate can be marker i at all (its size and
-    brightness), so a lost marker's widened gate does not pick up some other bright spot.
-    """
-    m = len(pred)
-    match = [-1] * m
-    dist = [math.inf] * m
-    if not cands or not free:
-        return match, dist
-    near: dict[int, list[tuple[float, int]]] = {}
-    claimed = [0] * len(cands)
-    for i in free:
-        px, py = pred[i]
-        g2 = gate[i] * gate[i]
-        lst = []
-        for j, c in enumerate(cands):
-            dx = c[0] - px
-            dy = c[1] - py
-            d2 = dx * dx + dy * dy
-            if d2 <= g2 and (looks is None or looks(i, c)):
-                lst.append((d2, j))
-                claimed[j] += 1
-        if lst:
-            near[i] = lst
-    if max(claimed) <= 1 and all(len(v) == 1 for v in near.values()):
-        for i, lst in near.items():
-            match[i] = lst[0][1]
-            dist[i] = math.sqrt(lst[0][0])
-        return match, dist
-    rows = list(near)
-    cost = np.full((len(rows), len(cands)), 1e6)
-    for a, i in enumerate(rows):
-        g2 = gate[i] * gate[i]
-        for d2, j in near[i]:
-            cost[a, j] = d2 / g2
-    ri, ci = linear_sum_assignment(cost)
-    for a, j in zip(ri.tolist(), ci.tolist()):
-        if cost[a, j] < 1e6:
-            i = rows[a]
-            match[i] = j
-            dist[i] = math.sqrt(cost[a, j]) * gate[i]
-    return match, dist
-
-
-def _box_near(rows: list[tuple], own: int, x: float, y: float, reach: float) -> bool:
-    """Whether another bright blob's box comes within `reach` of (x, y) (crop coordinates)."""
-    for j, row in enumerate(rows):
-        if j == own:
-            continue
-        dx = max(row[4] - x, x - (row[6] - 1), 0.0)
-        dy = max(row[5] - y, y - (row[7] - 1), 0.0)
-        if dx * dx + dy * dy <= reach * reach:
-            return True
-    return False
