@@ -7,7 +7,7 @@ multi-output forest.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -15,32 +15,28 @@ import numpy as np
 from ..errors import BadInput
 from ..jobs import Job
 from ..model import N_POINTS, FeatureTrack, Interval, Utterance, VisemeDB
-from .base import ModelBase, db_values, frame_values, inventory_key, training_record
+from .base import db_values, frame_values, inventory_key, training_record
 from .context import CONTEXT, context_features, context_names
 from .files import Fields
 from .forest import Forest
+from .forest_model import ForestModel
 from .params import EnsembleParams
-from .window import (fit_with_gain, group_importances, top_importances, utterance_frames,
-                     utterance_offsets, vector)
+from .window import fit_with_gain, utterance_frames, utterance_offsets, vector
 from ..synthesis import DEFAULT_BETA
 
 
 @dataclass
-class TrivisemeForest(ModelBase):
-    """A trained triviseme forest (algorithm "trivi-forest")."""
+class TrivisemeForest(ForestModel):
+    """A trained triviseme forest (algorithm "trivi-forest"); offset is (C,), centre and gain
+    (C·P,)."""
 
-    forest: Forest | None = None
-    offset: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (C,) added back
-    centre: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (C·P,) gain centre
-    gain: np.ndarray = field(default_factory=lambda: np.zeros(0))     # (C·P,) gain
     context: int = CONTEXT
     n_points: int = N_POINTS
     seen: tuple[str, ...] = ()
 
-    def unseen(self, phones: Sequence[Interval]) -> list[str]:
-        """Labels of phones the training data never held (predicted from their attributes)."""
-        seen = set(self.seen)
-        return sorted({p.label for p in phones if p.label not in seen})
+    def feature_names(self):
+        """Features by context position (or "durations") and attribute."""
+        return context_names(self.context)
 
     def predict_sequence(self, phones: Sequence[Interval]) -> np.ndarray:
         """(K, C, n_points) the viseme of every phone of the sequence."""
@@ -58,14 +54,6 @@ class TrivisemeForest(ModelBase):
         _check_phones(phones)
         return blend(self.predict_sequence(phones), self.channels, phones, rate, beta, times)
 
-    def importance_groups(self) -> list[tuple[str, float]]:
-        """(context position or "durations", share of the forest's importance)."""
-        return group_importances(self.forest, context_names(self.context).groups)
-
-    def importance_attributes(self, top: int = 12) -> list[tuple[str, float]]:
-        """The most important single features, largest first."""
-        return top_importances(self.forest, context_names(self.context).names, top)
-
     # ---- file ---------------------------------------------------------------------------
 
     def to_file(self) -> tuple[dict, dict[str, np.ndarray]]:
@@ -73,11 +61,7 @@ class TrivisemeForest(ModelBase):
         h.update(kind="trivi-forest", context=int(self.context), n_points=int(self.n_points),
                  seen=list(self.seen), inventory=inventory_key(),
                  n_features=self.forest.n_features)
-        arrays = self.forest.arrays("forest.")
-        arrays["offset"] = np.asarray(self.offset, dtype=np.float64)
-        arrays["centre"] = np.asarray(self.centre, dtype=np.float64)
-        arrays["gain"] = np.asarray(self.gain, dtype=np.float64)
-        return h, arrays
+        return h, self.forest_arrays()
 
     @classmethod
     def from_file(cls, header: dict, arrays: dict, file: str | None) -> "TrivisemeForest":

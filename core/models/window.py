@@ -9,7 +9,7 @@ attributes (`unseen` says which).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -17,10 +17,11 @@ import numpy as np
 from ..errors import BadInput
 from ..jobs import Job
 from ..model import FeatureTrack, Interval, Utterance
-from .base import ModelBase, frame_values, inventory_key, training_record
+from .base import frame_values, inventory_key, training_record
 from .context import WINDOW_OFFSETS, window_features, window_names, window_width
 from .files import Fields
 from .forest import Forest
+from .forest_model import ForestModel
 from .params import EnsembleParams
 from ..synthesis import DEFAULT_BETA
 
@@ -72,20 +73,15 @@ def utterance_offsets(per_utt: list[np.ndarray], normalise: str) -> tuple[list[n
 
 
 @dataclass
-class WindowModel(ModelBase):
-    """A trained context-window forest (algorithm "window")."""
+class WindowModel(ForestModel):
+    """A trained context-window forest (algorithm "window"); offset, centre and gain are (C,)."""
 
-    forest: Forest | None = None
-    offset: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (C,) added back
-    centre: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (C,) gain centre
-    gain: np.ndarray = field(default_factory=lambda: np.zeros(0))     # (C,) articulation gain
     offsets: tuple[float, ...] = WINDOW_OFFSETS
     seen: tuple[str, ...] = ()               # phone labels in the training data
 
-    def unseen(self, phones: Sequence[Interval]) -> list[str]:
-        """Labels of phones the training data never held (predicted from their attributes)."""
-        seen = set(self.seen)
-        return sorted({p.label for p in phones if p.label not in seen})
+    def feature_names(self):
+        """Features by offset (or "timing") and attribute."""
+        return window_names(self.offsets)
 
     def predict_times(self, phones: Sequence[Interval], times: np.ndarray) -> np.ndarray:
         """(T, C) channel values at the instants."""
@@ -111,25 +107,13 @@ class WindowModel(ModelBase):
         out = np.stack([np.interp(t, coarse, v[:, c]) for c in range(v.shape[1])], axis=1)
         return FeatureTrack(self.channels, t, out)
 
-    def importance_groups(self) -> list[tuple[str, float]]:
-        """(offset or "timing", share of the forest's importance), in window order."""
-        return group_importances(self.forest, window_names(self.offsets).groups)
-
-    def importance_attributes(self, top: int = 12) -> list[tuple[str, float]]:
-        """The most important single features (offset + attribute), largest first."""
-        return top_importances(self.forest, window_names(self.offsets).names, top)
-
     # ---- file ---------------------------------------------------------------------------
 
     def to_file(self) -> tuple[dict, dict[str, np.ndarray]]:
         h = self.header()
         h.update(kind="window", offsets=list(self.offsets), seen=list(self.seen),
                  inventory=inventory_key(), n_features=self.forest.n_features)
-        arrays = self.forest.arrays("forest.")
-        arrays["offset"] = np.asarray(self.offset, dtype=np.float64)
-        arrays["centre"] = np.asarray(self.centre, dtype=np.float64)
-        arrays["gain"] = np.asarray(self.gain, dtype=np.float64)
-        return h, arrays
+        return h, self.forest_arrays()
 
     @classmethod
     def from_file(cls, header: dict, arrays: dict, file: str | None) -> "WindowModel":
@@ -218,23 +202,6 @@ def fit_with_gain(params: EnsembleParams, Xs: list[np.ndarray], ys: list[np.ndar
     job.step(2, 3, f"{what}: fitting {p.n_estimators} trees on {len(y)} rows")
     est = make_forest(p).fit(np.vstack(Xs), y)
     return Forest.from_sklearn(est), best["centre"], best["g"], best["offset"]
-
-
-def group_importances(forest: Forest, groups: Sequence[str]) -> list[tuple[str, float]]:
-    """Importances summed per group, groups in first-appearance order."""
-    imp = forest.importances if forest.importances is not None else np.zeros(len(groups))
-    total = float(imp.sum()) or 1.0
-    out: dict[str, float] = {}
-    for g, v in zip(groups, imp):
-        out[g] = out.get(g, 0.0) + float(v) / total
-    return list(out.items())
-
-
-def top_importances(forest: Forest, names: Sequence[str], top: int) -> list[tuple[str, float]]:
-    """The `top` most important single features (name, importance), largest first."""
-    imp = forest.importances if forest.importances is not None else np.zeros(len(names))
-    order = np.argsort(-imp, kind="stable")[:top]
-    return [(names[i], float(imp[i])) for i in order]
 
 
 def train_window(utterances: Sequence[Utterance], params: EnsembleParams,
