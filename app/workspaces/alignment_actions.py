@@ -424,6 +424,18 @@ class AlignmentActions:
                             on_done=apply,
                             on_failed=lambda o: self._error(o.label, o.error, o.trace))
 
+    def _batch_start(self, title: str):
+        """(project, pronunciations) for a batch alignment, or None (no project, a job running,
+        or a bad pronunciation dictionary, which is shown)."""
+        project = self.ctx.project
+        if project is None or self.ctx.runner.busy:
+            return None
+        try:
+            return project, self._pronunciations()
+        except BadInput as exc:
+            self._error(title, exc)
+            return None
+
     def align_all(self) -> None:
         """Align every recording with a transcript and audio but no alignment, in parallel (one
         undo step); asks whether to align again those that have one (saying which a person
@@ -431,14 +443,10 @@ class AlignmentActions:
         import os
 
         from core.alignment.project import align_batch, hand_made, plan_batch
-        project = self.ctx.project
-        if project is None or self.ctx.runner.busy:
+        start = self._batch_start("Align")
+        if start is None:
             return
-        try:
-            pron = self._pronunciations()
-        except BadInput as exc:
-            self._error("Align", exc)
-            return
+        project, pron = start
         todo, skipped = plan_batch(project)
         if skipped:
             hand = hand_made(project, list(skipped))
@@ -485,14 +493,10 @@ class AlignmentActions:
         import os
 
         from core.alignment.project import align_pending_calibrated, plan_batch
-        project = self.ctx.project
-        if project is None or self.ctx.runner.busy:
+        start = self._batch_start("Align with calibration")
+        if start is None:
             return
-        try:
-            pron = self._pronunciations()
-        except BadInput as exc:
-            self._error("Align with calibration", exc)
-            return
+        project, pron = start
         if not plan_batch(project)[0]:
             self.ctx.status("every recording with a transcript is aligned")
             return
